@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 import tomllib
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 import tomli_w
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
@@ -35,6 +35,10 @@ from compliant.models.parameters import (
     TorqueLoop,
     VelocityEstimate,
 )
+
+if TYPE_CHECKING:
+    from compliant.models.arm import ArmModel
+    from compliant.models.reduction import ArmScenario
 
 
 class ScenarioError(ValueError):
@@ -165,7 +169,7 @@ _UNITS = {
 }
 
 
-def _format(err: ValidationError, data: dict[str, Any]) -> str:
+def _format(err: ValidationError, data: dict[str, Any], root: Any = None) -> str:
     # A misspelt key also leaves its real name missing: report the misspelling.
     errors = sorted(err.errors(), key=lambda x: x["type"] != "extra_forbidden")
     e = errors[0]
@@ -174,10 +178,13 @@ def _format(err: ValidationError, data: dict[str, Any]) -> str:
     value = e.get("input")
     if kind == "extra_forbidden":
         parent = loc.rsplit(".", 1)[0] if "." in loc else ""
-        model: Any = ScenarioIn
+        model: Any = ScenarioIn if root is None else root
         for part in parent.split(".") if parent else []:
             ann = model.model_fields[part].annotation
-            model = ann
+            # Optional sections (``X | None``) name their model in the union.
+            model = next(
+                (a for a in getattr(ann, "__args__", (ann,)) if hasattr(a, "model_fields")), ann
+            )
         allowed = ", ".join(model.model_fields)
         where = f" in [{parent}]" if parent else ""
         return f"{loc} = {value!r}: unknown key{where} (allowed: {allowed})"
@@ -208,6 +215,11 @@ def _nan_free(obj: Any, path: str = "") -> None:
 def from_dict(data: dict[str, Any]) -> Scenario:
     """Validate a parsed scenario mapping and build the frozen :class:`Scenario`."""
     _nan_free(data)
+    if "arm" in data:
+        raise ScenarioError(
+            "[arm]: this is an arm scenario; read it with compliant.io.scenario.load_any "
+            "or load_arm (this command takes a 1-DOF scenario with [robot])"
+        )
     try:
         s = ScenarioIn.model_validate(data)
     except ValidationError as err:
@@ -274,6 +286,34 @@ def from_dict(data: dict[str, Any]) -> Scenario:
     except ParameterError as err:
         raise ScenarioError(str(err)) from None
     return scenario
+
+
+def _read(path: str | Path) -> dict[str, Any]:
+    p = Path(path)
+    try:
+        text = p.read_text()
+    except OSError as err:
+        raise ScenarioError(f"{p}: cannot read scenario file ({err.strerror})") from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise ScenarioError(f"{p}: not valid TOML ({err})") from None
+
+
+def load_any(path: str | Path) -> Scenario | ArmScenario:
+    """Read a scenario file: a 1-DOF :class:`Scenario`, or an :class:`ArmScenario` with [arm]."""
+    data = _read(path)
+    if "arm" in data:
+        return arm_from_dict(data, Path(path).parent)
+    return from_dict(data)
+
+
+def load_arm(path: str | Path) -> ArmScenario:
+    """Read and validate an arm scenario file (one with an ``[arm]`` section)."""
+    data = _read(path)
+    if "arm" not in data:
+        raise ScenarioError(f"{path}: not an arm scenario (no [arm] section)")
+    return arm_from_dict(data, Path(path).parent)
 
 
 def load(path: str | Path) -> Scenario:
@@ -358,6 +398,214 @@ def to_dict(sc: Scenario) -> dict[str, Any]:
         },
         "task": task,
     }
+
+
+# --- arm scenarios (docs/arms.md) ---------------------------------------------------------------
+
+Vec = Num | list[Num]
+
+
+class JointServoIn(_Section):
+    stiffness: Vec
+    damping: Vec
+
+
+class ArmIn(_Section):
+    model: str | None = None
+    urdf: str | None = None
+    frame: str | None = None
+    configuration: list[Num] | None = None
+    configurations: str | list[list[Num]] | None = None
+    seed: int = 0
+    interface: Literal["torque", "position"] = "torque"
+    joint_servo: JointServoIn | None = None
+    torque_loop: TorqueLoopIn = TorqueLoopIn()
+    axes_frame: Literal["world", "tool"] = "world"
+    nullspace_stiffness: Num = 0.5
+
+
+class ContactIn(_Section):
+    axis: str
+    locked: list[str] = []
+
+
+class ArmTargetIn(_Section):
+    stiffness: Vec
+    mass: Vec | None = None
+    damping: Vec | None = None
+    damping_ratio: Vec | None = None
+
+    @model_validator(mode="after")
+    def _one_damping(self) -> ArmTargetIn:
+        if (self.damping is None) == (self.damping_ratio is None):
+            given = "both" if self.damping is not None else "neither"
+            raise ValueError(
+                "give exactly one of target.damping (N s/m, N m s/rad) or "
+                f"target.damping_ratio; {given} given"
+            )
+        return self
+
+
+class ArmScenarioIn(_Section):
+    name: str = "arm scenario"
+    arm: ArmIn
+    contact: ContactIn
+    environment: EnvironmentIn
+    target: ArmTargetIn
+    force_sensor: ForceSensorIn
+    control: ControlIn
+    reference: ReferenceIn
+    simulation: SimulationIn = SimulationIn()
+    task: TaskIn = TaskIn()
+
+
+_MAX_CONFIGURATIONS = 1_000_000
+
+
+def _configurations(a: ArmIn, arm: ArmModel, base: Path) -> tuple[Any, str]:
+    import numpy as np
+
+    from compliant.models.arm import random_configurations
+
+    src = a.configurations
+    if src is None:
+        return None, "configuration"
+    if isinstance(src, list):
+        return np.array(src, dtype=float).reshape(len(src), -1), "list"
+    if src.startswith("random:"):
+        count = src.removeprefix("random:")
+        if not count.isdigit() or not 1 <= int(count) <= _MAX_CONFIGURATIONS:
+            raise ScenarioError(
+                f"arm.configurations = {src!r}: 'random:N' needs a whole number "
+                f"N in 1..{_MAX_CONFIGURATIONS}"
+            )
+        return random_configurations(arm, int(count), a.seed), src
+    path = Path(src) if Path(src).is_absolute() else base / src
+    try:
+        rows = np.loadtxt(path, delimiter=",", ndmin=2, comments="#")
+    except OSError:
+        raise ScenarioError(
+            f"arm.configurations = {src!r}: no such file (a CSV file, one configuration "
+            "per row, or 'random:N')"
+        ) from None
+    except ValueError as err:
+        raise ScenarioError(
+            f"arm.configurations = {src!r}: not a CSV of numbers ({str(err).splitlines()[0]})"
+        ) from None
+    if rows.shape[0] == 0:
+        raise ScenarioError(f"arm.configurations = {src!r}: the file has no configuration")
+    return rows, src
+
+
+def arm_from_dict(data: dict[str, Any], base: Path | None = None) -> ArmScenario:
+    """Validate a parsed arm scenario and build the :class:`ArmScenario`.
+
+    Relative paths (``arm.urdf``, a ``configurations`` CSV) are taken from ``base``.
+    """
+    import numpy as np
+
+    from compliant.models.arm import AXES, AxesFrame
+    from compliant.models.arm import load_arm as load_model
+    from compliant.models.reduction import (
+        ArmScenario,
+        ArmTarget,
+        Contact,
+        JointServo,
+        _vec6,
+        parse_axis,
+    )
+
+    base = Path(".") if base is None else base
+    _nan_free(data)
+    if "robot" in data:
+        raise ScenarioError(
+            "[robot]: an arm scenario has no [robot] section (mass, damping and limits "
+            "come from the arm's model); remove it"
+        )
+    try:
+        s = ArmScenarioIn.model_validate(data)
+    except ValidationError as err:
+        raise ScenarioError(_format(err, data, ArmScenarioIn)) from None
+    try:
+        a = s.arm
+        urdf = a.urdf
+        if urdf is not None and not Path(urdf).is_absolute():
+            urdf = str(base / urdf)
+        arm = load_model(a.model, urdf, a.frame)
+        configs, source = _configurations(a, arm, base)
+        if a.configuration is not None:
+            q0 = np.array(a.configuration, dtype=float)
+            arm.check_configuration(q0)
+        elif configs is not None:
+            q0 = np.array(configs[0], dtype=float)
+        else:
+            raise ScenarioError(
+                "arm: give arm.configuration (rad, one value per arm joint: "
+                f"{', '.join(arm.joint_names)}) or arm.configurations"
+            )
+        if configs is None:
+            configs = q0[None, :]
+        servo = None
+        if a.joint_servo is not None:
+            ks, ds = (
+                np.broadcast_to(np.asarray(v, dtype=float), (arm.n,)).copy()
+                if isinstance(v, (int, float)) or len(v) == arm.n
+                else None
+                for v in (a.joint_servo.stiffness, a.joint_servo.damping)
+            )
+            if ks is None or ds is None:
+                raise ScenarioError(
+                    f"arm.joint_servo: stiffness and damping need one value or {arm.n} "
+                    "(one per arm joint)"
+                )
+            for name, v, lo in (("stiffness", ks, 0.0), ("damping", ds, 0.0)):
+                if np.any(v < lo) or (name == "stiffness" and np.any(v <= 0)):
+                    raise ScenarioError(
+                        f"arm.joint_servo.{name} = {v.tolist()!r}: must be "
+                        f"{'> 0' if name == 'stiffness' else '>= 0'} (N m/rad, N m s/rad)"
+                    )
+            servo = JointServo(ks, ds)
+        axis, sign = parse_axis(s.contact.axis)
+        locked = tuple(parse_axis(x, "contact.locked")[0] for x in s.contact.locked)
+        for x in s.contact.locked:
+            if x.startswith("-"):
+                raise ScenarioError(f"contact.locked = {x!r}: a held axis has no sign ({AXES})")
+        t = s.target
+        target = ArmTarget(
+            stiffness=_vec6("stiffness", t.stiffness),  # type: ignore[arg-type]
+            damping=_vec6("damping", t.damping),
+            damping_ratio=_vec6("damping_ratio", t.damping_ratio),
+            mass=_vec6("mass", t.mass),
+        )
+        one = from_dict(
+            {
+                **{k: v for k, v in data.items() if k not in ("arm", "contact")},
+                "robot": {"mass": 1.0, "damping": 0.0, "interface": a.interface},
+                "target": {"mass": 1.0, "stiffness": 0.0, "damping": 0.0},
+            }
+        )
+        return ArmScenario(
+            arm=arm,
+            configuration=q0,
+            configurations=configs,
+            target=target,
+            name=s.name,
+            configuration_source=source,
+            interface=Interface(a.interface),
+            joint_servo=servo,
+            torque_loop=TorqueLoop(a.torque_loop.bandwidth_hz),
+            axes_frame=AxesFrame(a.axes_frame),
+            nullspace_stiffness=a.nullspace_stiffness,
+            contact=Contact(axis, sign, locked),
+            environment=one.environment,
+            force_sensor=one.force_sensor,
+            control=one.control,
+            reference=one.reference,
+            simulation=one.simulation,
+            task=one.task,
+        )
+    except ParameterError as err:
+        raise ScenarioError(str(err)) from None
 
 
 def dumps(sc: Scenario) -> str:
