@@ -122,7 +122,9 @@ class Hybrid(ControlArchitecture):
         Kv = np.asarray(pb.get("robot.position_loop.damping"), float)
         SE = np.broadcast_shapes(S, Kp.shape, Kv.shape)
         E_adm = np.zeros(SE + (1, 5))
-        E_adm[..., 0, 0], E_adm[..., 0, 1], E_adm[..., 0, 2], E_adm[..., 0, 3] = Kp, Kv, -Kp, -Kv
+        vc = 1.0 if pb.scenario.robot.position_loop.velocity_command else 0.0
+        E_adm[..., 0, 0], E_adm[..., 0, 1] = Kp, vc * Kv
+        E_adm[..., 0, 2], E_adm[..., 0, 3] = -Kp, -Kv
         E_imp = np.zeros(SE + (1, 5))
         E_imp[..., 0, 4] = 1.0
         ctl = pb.scenario.control

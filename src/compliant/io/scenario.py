@@ -17,6 +17,7 @@ import tomli_w
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from compliant.models.parameters import (
+    AdmittanceSpring,
     Control,
     Discretization,
     Environment,
@@ -60,6 +61,7 @@ class TorqueLoopIn(_Section):
 class PositionLoopIn(_Section):
     stiffness: Num = 1.0e5
     damping: Num = 1414.0
+    velocity_command: bool = True
 
 
 class RobotIn(_Section):
@@ -114,6 +116,7 @@ class ControlIn(_Section):
     hybrid_period: int = 10
     hybrid_duty: Num | None = None
     passivity_controller: bool = False
+    admittance_spring: Literal["virtual", "measured"] = "virtual"
 
 
 class ReferenceIn(_Section):
@@ -244,7 +247,11 @@ def from_dict(data: dict[str, Any]) -> Scenario:
                 r.force_limit,
                 r.velocity_limit,
                 TorqueLoop(r.torque_loop.bandwidth_hz),
-                PositionLoop(r.position_loop.stiffness, r.position_loop.damping),
+                PositionLoop(
+                    r.position_loop.stiffness,
+                    r.position_loop.damping,
+                    velocity_command=r.position_loop.velocity_command,
+                ),
             ),
             environment=Environment(
                 e.stiffness,
@@ -270,6 +277,7 @@ def from_dict(data: dict[str, Any]) -> Scenario:
                 s.control.hybrid_period,
                 s.control.hybrid_duty,
                 s.control.passivity_controller,
+                admittance_spring=AdmittanceSpring(s.control.admittance_spring),
             ),
             reference=Reference(
                 ref.position if ref.position is not None else 0.0,
@@ -347,12 +355,14 @@ def to_dict(sc: Scenario) -> dict[str, Any]:
     robot["position_loop"] = {
         "stiffness": r.position_loop.stiffness,
         "damping": r.position_loop.damping,
+        "velocity_command": r.position_loop.velocity_command,
     }
     control: dict[str, Any] = {
         "sample_time": c.sample_time,
         "delay_steps": c.delay_steps,
         "velocity_estimate": c.velocity_estimate.value,
         "admittance_discretization": c.admittance_discretization.value,
+        "admittance_spring": c.admittance_spring.value,
         "force_feedback": c.force_feedback,
         "hybrid_period": c.hybrid_period,
         "passivity_controller": c.passivity_controller,

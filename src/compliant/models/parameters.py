@@ -55,6 +55,21 @@ class Discretization(StrEnum):
     SEMI_IMPLICIT_EULER = "semi-implicit-euler"
 
 
+class AdmittanceSpring(StrEnum):
+    """What the admittance's virtual spring acts on.
+
+    ``virtual``: the textbook law on the commanded (virtual) position,
+    ``M_d a_c + D_d v_c + K_d (x_c - x_d) = f_hat``. ``measured``: the law
+    ros2_controllers' admittance controller runs, an offset ``(p_a, v_a)``
+    added to the reference, ``M_d a_a + D_d v_a + K_d (x_hat - x_d) = f_hat``
+    with the spring on the measured position; the command is
+    ``(x_d + p_a, v_d + v_a)``.
+    """
+
+    VIRTUAL = "virtual"
+    MEASURED = "measured"
+
+
 class Architecture(StrEnum):
     """The interaction-control architecture."""
 
@@ -132,14 +147,23 @@ class PositionLoop:
         ``Kp`` in N/m (> 0).
     damping : float
         ``Kv`` in N s/m (>= 0); 0 is the lesson's P-only servo.
+    velocity_command : bool
+        Whether the servo receives the commanded velocity ``v_c``; without it
+        (a position-only command interface) it runs ``u = Kp (x_c - x) - Kv v``.
     """
 
     stiffness: float = 1.0e5
     damping: float = 1414.0
+    velocity_command: bool = True
 
     def __post_init__(self) -> None:
         _check("robot.position_loop", "stiffness", self.stiffness, lo=0.0, lo_strict=True, hi=MAX_K)
         _check("robot.position_loop", "damping", self.damping, lo=0.0, hi=MAX_D)
+        if not isinstance(self.velocity_command, bool):
+            raise ParameterError(
+                f"robot.position_loop.velocity_command = {self.velocity_command!r}: "
+                "must be true or false"
+            )
 
 
 @dataclass(frozen=True)
@@ -317,6 +341,9 @@ class Control:
         Backward difference of sampled position, or the measured velocity.
     admittance_discretization : Discretization
         How the virtual mass-spring-damper is discretized.
+    admittance_spring : AdmittanceSpring
+        The admittance's spring on the virtual position (textbook) or on the
+        measured one (ros2_controllers).
     force_feedback : bool
         Impedance: shape the inertia to ``M_d`` with the measured force.
     hybrid_period : int
@@ -335,6 +362,7 @@ class Control:
     hybrid_period: int = 10
     hybrid_duty: float | None = None
     passivity_controller: bool = False
+    admittance_spring: AdmittanceSpring = AdmittanceSpring.VIRTUAL
 
     def __post_init__(self) -> None:
         _check("control", "sample_time", self.sample_time, lo=1e-7, hi=1.0)
@@ -528,6 +556,14 @@ def infeasibility(scenario: Scenario, architecture: Architecture) -> str | None:
                 f"(got {scenario.control.delay_steps}): damping computed from the last "
                 "sample's velocity and applied later can feed energy in"
             )
+    if (
+        architecture is Architecture.HYBRID
+        and scenario.control.admittance_spring is AdmittanceSpring.MEASURED
+    ):
+        return (
+            "hybrid control needs control.admittance_spring = 'virtual': its impedance "
+            "phase sets the virtual position, which the 'measured' (ros2) law does not have"
+        )
     if architecture is Architecture.HYBRID and scenario.control.hybrid_duty is None:
         return "hybrid control needs control.hybrid_duty (fraction of each period in admittance)"
     return None

@@ -63,6 +63,11 @@ def _initial_state(
         "x_prev": lambda: x0,
         "x_c": lambda: x0,
         "v_c": lambda: 0.0,
+        # The measured-spring (ros2) admittance offset starts at zero
+        # (AdmittanceRule::reset: a zero AdmittanceState).
+        "p_a": lambda: 0.0,
+        "v_a": lambda: 0.0,
+        "x_hat_prev": lambda: x0,
         "f_hat": lambda: f0,
         "f_hat_prev": lambda: f0,
         "x_d_prev": lambda: ref0[1],
