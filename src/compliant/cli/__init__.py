@@ -15,6 +15,7 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 
 from compliant.cli import (  # noqa: E402
     analyze,  # noqa: F401  (registers analyze and lesson)
+    arm,  # noqa: F401  (registers arm; the per-axis runs of the others)
     choose,  # noqa: F401  (registers choose, tune and export)
     report,  # noqa: F401  (registers report)
     simulate,  # noqa: F401  (registers the command)

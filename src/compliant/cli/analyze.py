@@ -9,6 +9,7 @@ from typing import Annotated, Any
 import typer
 from rich.table import Table
 
+from compliant.cli.arm import AxisOpt, analyze_arm, parse_axes
 from compliant.cli.common import (
     FileArg,
     JsonOpt,
@@ -20,8 +21,8 @@ from compliant.cli.common import (
     print_json,
     staged,
 )
-from compliant.io.scenario import load
-from compliant.models.parameters import ParameterError
+from compliant.io.scenario import load_any
+from compliant.models.parameters import ParameterError, Scenario
 
 
 def _pole(p: list[float] | None) -> str:
@@ -161,13 +162,22 @@ def analyze(
             "polynomials and their Routh-Hurwitz conditions.",
         ),
     ] = False,
+    axis: AxisOpt = None,
 ) -> None:
     """Linear analysis: poles, rendered impedance, passivity, steady state."""
     from compliant.analysis.summary import analyze as run
 
     if as_json and symbolic:
         raise UsageError("--symbolic prints text and cannot be combined with --json")
-    scenario = load(file)
+    loaded = load_any(file)
+    if not isinstance(loaded, Scenario):  # an arm: every axis' 1-DOF analysis
+        if plot is not None or symbolic:
+            raise UsageError(
+                "--plot and --symbolic take a 1-DOF scenario; for an arm: compliant arm --plot"
+            )
+        analyze_arm(loaded, parse_axes(axis), as_json)
+        return
+    scenario = loaded
     result = run(scenario)
     data = result.to_dict()
     if not any(d["feasible"] for d in data.values()):

@@ -1,0 +1,171 @@
+"""An arm's per-axis properties at its configuration and over its configuration set.
+
+Numbers come from :func:`compliant.models.reduction.reduce`; this module
+gathers them into the result objects that ``compliant arm`` prints and the
+report shows, and runs any 1-DOF evaluation on every axis.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, TypeVar
+
+import numpy as np
+
+from compliant.models.arm import AXES
+from compliant.models.parameters import Scenario
+from compliant.models.reduction import (
+    ROTATIONAL,
+    ArmScenario,
+    Reduction,
+    axis_scenario,
+    reduce_scenario,
+)
+
+R = TypeVar("R")
+
+#: Per-axis quantities, their JSON names and units (translational, rotational).
+QUANTITIES: dict[str, tuple[str, str]] = {
+    "apparent_mass": ("kg", "kg m^2"),
+    "damping": ("N s/m", "N m s/rad"),
+    "force_limit": ("N", "N m"),
+    "velocity_limit": ("m/s", "rad/s"),
+    "friction": ("N", "N m"),
+}
+
+
+def unit(quantity: str, axis: str) -> str:
+    """The unit of ``quantity`` along ``axis`` (``"x"`` .. ``"rz"``)."""
+    return QUANTITIES[quantity][int(ROTATIONAL[AXES.index(axis)])]
+
+
+def _columns(sc: ArmScenario, red: Reduction) -> dict[str, np.ndarray]:
+    return {
+        "apparent_mass": red.apparent_mass,
+        "damping": red.damping,
+        "force_limit": red.force_limit(sc.contact),
+        "velocity_limit": red.velocity_limit,
+        "friction": red.friction,
+    }
+
+
+def _num(v: float) -> float | None:
+    return float(v) if np.isfinite(v) else None
+
+
+@dataclass(frozen=True, eq=False)
+class ArmProperties:
+    """Per-axis reduction at the configuration (``at``) and over the set (``over``)."""
+
+    scenario: ArmScenario
+    at: Reduction
+    over: Reduction
+
+    @property
+    def is_set(self) -> bool:
+        """Whether a configuration set (more than the one configuration) was given."""
+        return self.over.q.shape[0] > 1
+
+    def distribution(self, quantity: str = "apparent_mass") -> dict[str, dict[str, float | None]]:
+        """Per axis ``min``, ``median``, ``max`` of ``quantity`` over the movable configurations."""
+        col = _columns(self.scenario, self.over)[quantity]
+        out: dict[str, dict[str, float | None]] = {}
+        for a, name in enumerate(AXES):
+            v = col[self.over.movable[:, a], a]
+            if v.size == 0:
+                continue
+            out[name] = {
+                "min": _num(v.min()),
+                "median": _num(np.median(v)),
+                "max": _num(v.max()),
+            }
+        return out
+
+    def extremes(self, count: int = 3) -> dict[str, dict[str, list[int]]]:
+        """Per axis the indices of the lightest and heaviest configurations (apparent mass)."""
+        out: dict[str, dict[str, list[int]]] = {}
+        m = self.over.apparent_mass
+        for a, name in enumerate(AXES):
+            idx = np.nonzero(self.over.movable[:, a])[0]
+            if idx.size == 0:
+                continue
+            order = idx[np.argsort(m[idx, a], kind="stable")]
+            out[name] = {
+                "lightest": [int(i) for i in order[:count]],
+                "heaviest": [int(i) for i in order[::-1][:count]],
+            }
+        return out
+
+    def to_dict(self) -> dict[str, Any]:
+        """The contract's JSON: model, frame, configuration, axes (and distribution)."""
+        sc = self.scenario
+        cols = _columns(sc, self.at)
+        axes: dict[str, Any] = {}
+        for a, name in enumerate(AXES):
+            movable = bool(self.at.movable[0, a])
+            axes[name] = {q: (_num(cols[q][0, a]) if movable else None) for q in QUANTITIES}
+            axes[name]["movable"] = movable
+            axes[name]["held"] = a in sc.contact.locked
+            axes[name]["units"] = {q: unit(q, name) for q in QUANTITIES}
+        d: dict[str, Any] = {
+            "model": sc.arm.name,
+            "frame": sc.arm.frame,
+            "configuration": [float(v) for v in sc.configuration],
+            "joints": list(sc.arm.joint_names),
+            "axes_frame": sc.axes_frame.value,
+            "contact_axis": sc.contact.name,
+            "locked": [AXES[i] for i in sc.contact.locked],
+            "axes": axes,
+        }
+        if self.is_set:
+            dist: dict[str, Any] = {}
+            for name, mass in self.distribution().items():
+                dist[name] = dict(mass)
+                for q in ("damping", "force_limit", "velocity_limit"):
+                    dist[name][q] = self.distribution(q)[name]
+            d["distribution"] = dist
+            d["configurations"] = {
+                "count": int(self.over.q.shape[0]),
+                "source": sc.configuration_source,
+            }
+            d["extremes"] = {
+                name: {
+                    kind: [
+                        {
+                            "index": i,
+                            "configuration": [float(v) for v in self.over.q[i]],
+                            "apparent_mass": _num(self.over.apparent_mass[i, AXES.index(name)]),
+                        }
+                        for i in idx
+                    ]
+                    for kind, idx in e.items()
+                }
+                for name, e in self.extremes().items()
+            }
+        return d
+
+
+def arm_properties(sc: ArmScenario) -> ArmProperties:
+    """The per-axis reduction at ``sc.configuration`` and over ``sc.configurations``."""
+    at = reduce_scenario(sc, sc.configuration)
+    over = at if sc.configurations.shape[0] == 1 else reduce_scenario(sc)
+    return ArmProperties(sc, at, over)
+
+
+def per_axis(
+    sc: ArmScenario,
+    evaluate: Callable[[Scenario], R],
+    axes: tuple[str, ...] = AXES,
+) -> dict[str, R | str]:
+    """``evaluate`` on every axis' 1-DOF scenario at the configuration; a reason where none.
+
+    The axis along ``contact.axis`` carries the environment; the others are in
+    free space (:func:`compliant.models.reduction.axis_scenario`).
+    """
+    red = reduce_scenario(sc, sc.configuration)
+    out: dict[str, R | str] = {}
+    for name in axes:
+        one = axis_scenario(sc, red, 0, AXES.index(name))
+        out[name] = one if isinstance(one, str) else evaluate(one)
+    return out

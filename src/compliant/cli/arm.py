@@ -1,0 +1,236 @@
+"""`compliant arm`, and the per-axis runs of the 1-DOF commands on an arm scenario."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+from typing import TYPE_CHECKING, Annotated, Any
+
+import typer
+from rich.table import Table
+
+from compliant.cli.common import (
+    FileArg,
+    JsonOpt,
+    UsageError,
+    app,
+    guarded,
+    out,
+    print_json,
+    staged,
+)
+from compliant.models.parameters import ParameterError, Scenario
+
+if TYPE_CHECKING:
+    from compliant.models.reduction import ArmScenario
+
+# The Cartesian axes (compliant.models.arm.AXES), here without importing
+# Pinocchio, which only arm scenarios need.
+AXES = ("x", "y", "z", "rx", "ry", "rz")
+
+AxisOpt = Annotated[
+    str | None,
+    typer.Option(
+        "--axis",
+        help="Arm scenarios: only these axes (comma-separated, of x y z rx ry rz).",
+        show_default=False,
+    ),
+]
+
+
+def parse_axes(text: str | None) -> tuple[str, ...]:
+    """``"x,rz"`` -> ``("x", "rz")``; None -> all six."""
+    if text is None:
+        return AXES
+    names = tuple(p.strip() for p in text.split(",") if p.strip())
+    bad = [n for n in names if n not in AXES]
+    if bad or not names:
+        raise UsageError(f"--axis {text!r}: must be axes among {', '.join(AXES)}, comma-separated")
+    return names
+
+
+def _g(v: float | None, spec: str = ".4g") -> str:
+    return "-" if v is None else format(v, spec)
+
+
+@app.command("arm")
+@guarded
+def arm_command(
+    file: FileArg,
+    as_json: JsonOpt = False,
+    plot: Annotated[
+        Path | None,
+        typer.Option(
+            "--plot",
+            help="Folder for distributions.png (over the configuration set) and ellipsoid.png.",
+        ),
+    ] = None,
+) -> None:
+    """Per-axis apparent mass, damping and limits of an arm, at its configuration and over a set."""
+    from compliant.analysis.arm import arm_properties, unit
+    from compliant.io.scenario import load_arm
+
+    sc = load_arm(file)
+    props = arm_properties(sc)
+    data = props.to_dict()
+    with staged(plot) as tmp:
+        if tmp is not None:
+            from compliant.report.arm_figures import distribution_figure, ellipsoid_figure
+            from compliant.report.figures import save_png
+
+            save_png(distribution_figure(props), str(tmp / "distributions.png"))
+            save_png(ellipsoid_figure(props), str(tmp / "ellipsoid.png"))
+    if as_json:
+        print_json(data)
+        return
+    q = ", ".join(f"{v:.4g}" for v in sc.configuration)
+    t = Table(
+        title=f"{sc.name}: {sc.arm.name} at {sc.arm.frame}, {sc.axes_frame.value} axes, q = [{q}]"
+    )
+    cols = ["axis", "apparent mass", "damping", "force limit", "velocity limit", "friction"]
+    if props.is_set:
+        cols += ["mass min", "median", "max"]
+    for c in cols:
+        t.add_column(c)
+    dist = data.get("distribution", {})
+    for name, ax in data["axes"].items():
+        if ax["held"] or not ax["movable"]:
+            why = "held by the contact" if ax["held"] else "not movable here"
+            t.add_row(name, why, *["-"] * (len(cols) - 2))
+            continue
+        row = [name] + [
+            f"{_g(ax[k])} {unit(k, name)}"
+            for k in ("apparent_mass", "damping", "force_limit", "velocity_limit", "friction")
+        ]
+        if props.is_set:
+            d = dist.get(name, {})
+            row += [_g(d.get("min")), _g(d.get("median")), _g(d.get("max"))]
+        t.add_row(*row)
+    out.print(t)
+    out.print(
+        f"contact axis {sc.contact.name} (force limit: pressing into the environment)"
+        + (f"; held: {', '.join(AXES[i] for i in sc.contact.locked)}" if sc.contact.locked else ""),
+        markup=False,
+    )
+    if props.is_set:
+        out.print(
+            f"over {data['configurations']['count']} configurations "
+            f"({data['configurations']['source']}): the lightest and heaviest",
+            markup=False,
+        )
+        for name, e in data["extremes"].items():
+            lo, hi = e["lightest"][0], e["heaviest"][0]
+            out.print(
+                f"  {name}: lightest #{lo['index']} ({_g(lo['apparent_mass'])} "
+                f"{unit('apparent_mass', name)}), heaviest #{hi['index']} "
+                f"({_g(hi['apparent_mass'])} {unit('apparent_mass', name)}) "
+                f"q = [{', '.join(f'{v:.3f}' for v in hi['configuration'])}]",
+                markup=False,
+                highlight=False,
+            )
+    if plot is not None:
+        out.print(f"wrote distributions.png and ellipsoid.png to {plot}", markup=False)
+
+
+def run_axes(
+    sc: ArmScenario,
+    axes: tuple[str, ...],
+    evaluate: Callable[[Scenario], dict[str, Any]],
+) -> dict[str, dict[str, Any] | str]:
+    """A 1-DOF command's JSON per axis (or the reason an axis has no 1-DOF model)."""
+    from compliant.analysis.arm import per_axis
+
+    res = per_axis(sc, evaluate, axes)
+    if all(isinstance(v, str) for v in res.values()):
+        raise ParameterError(
+            "no axis of the arm can be analysed here: " + "; ".join(str(v) for v in res.values())
+        )
+    return res
+
+
+def arm_header(sc: ArmScenario) -> dict[str, Any]:
+    """The arm-level fields every per-axis JSON carries."""
+    from compliant.analysis.arm import arm_properties
+
+    d = arm_properties(sc).to_dict()
+    return {
+        k: d[k] for k in ("model", "frame", "configuration", "axes_frame", "contact_axis", "locked")
+    } | {
+        "reduction": {
+            name: {k: ax[k] for k in ("apparent_mass", "damping", "force_limit", "velocity_limit")}
+            for name, ax in d["axes"].items()
+        }
+    }
+
+
+def analyze_arm(sc: ArmScenario, axes: tuple[str, ...], as_json: bool) -> None:
+    """`analyze` on an arm: each axis' 1-DOF analysis, a per-axis table and the worst axis."""
+    from compliant.analysis.summary import analyze as run
+
+    res = run_axes(sc, axes, lambda one: run(one).to_dict())
+    worst: dict[str, str] = {}
+    stable: dict[str, bool] = {}
+    for arch in ("impedance", "admittance", "hybrid"):
+        radii = {
+            name: d[arch]["sampled"]["spectral_radius"]
+            for name, d in res.items()
+            if not isinstance(d, str) and arch in d and d[arch]["feasible"]
+        }
+        radii = {k: v for k, v in radii.items() if v is not None}
+        if radii:
+            worst[arch] = max(radii, key=lambda k: radii[k])
+            stable[arch] = all(
+                d[arch]["sampled"]["stable"]
+                for d in res.values()
+                if not isinstance(d, str) and arch in d and d[arch]["feasible"]
+            )
+    summary = arm_header(sc) | {"worst_axis": worst, "stable": stable}
+    if as_json:
+        print_json(
+            {
+                "axes": {k: ({"reason": v} if isinstance(v, str) else v) for k, v in res.items()},
+                "arm": summary,
+            }
+        )
+        return
+    t = Table(
+        title=f"{sc.name}: each axis' 1-DOF loop "
+        f"({sc.contact.name} in contact, others in free space)"
+    )
+    for c in (
+        "axis",
+        "apparent mass",
+        "architecture",
+        "spectral radius",
+        "stable",
+        "passive",
+        "required D_r",
+    ):
+        t.add_column(c)
+    from compliant.analysis.arm import unit
+
+    for name, d in res.items():
+        if isinstance(d, str):
+            t.add_row(name, d, *["-"] * 5)
+            continue
+        m = summary["reduction"][name]["apparent_mass"]
+        for arch, a in d.items():
+            if not a["feasible"]:
+                continue
+            s = a["sampled"]
+            t.add_row(
+                name,
+                f"{_g(m)} {unit('apparent_mass', name)}",
+                arch,
+                _g(s["spectral_radius"], ".6f"),
+                "-" if s["stable"] is None else ("yes" if s["stable"] else "NO"),
+                "-" if s["passive"] is None else ("yes" if s["passive"] else "NO"),
+                _g(s["required_damping"]),
+            )
+    out.print(t)
+    for arch, name in worst.items():
+        out.print(
+            f"{arch}: worst axis {name} (largest spectral radius); "
+            + ("every axis stable" if stable[arch] else "UNSTABLE on at least one axis"),
+            markup=False,
+        )

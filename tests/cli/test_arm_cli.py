@@ -1,0 +1,112 @@
+"""`compliant arm` and the per-axis runs of `analyze` on an arm scenario, through the CLI."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from compliant.analysis.summary import analyze
+from compliant.io.scenario import load_arm as load_arm_scenario
+from compliant.models.arm import dynamics, load_arm
+from compliant.models.parameters import Environment, Reference, Robot, Scenario, Simulation, Target
+from tests.cli.helpers import edited, run, run_json
+
+EXAMPLE = "arm_panda_surface.toml"
+
+
+@pytest.fixture
+def small(tmp_path):
+    return edited(tmp_path, EXAMPLE, {"arm.configurations": "random:200"})
+
+
+def test_arm_json_is_the_contract(small):
+    d = run_json("arm", str(small))
+    assert d["model"] == "panda" and d["frame"] == "panda_hand_tcp"
+    assert len(d["configuration"]) == 7
+    assert list(d["axes"]) == ["x", "y", "z", "rx", "ry", "rz"]
+    for ax in d["axes"].values():
+        assert {"apparent_mass", "damping", "force_limit", "velocity_limit"} <= set(ax)
+    # Against J M^-1 J^T computed here from Pinocchio's ABA-based M^-1 directly.
+    sc = load_arm_scenario(small)
+    A = dynamics(sc.arm, sc.configuration).A[0]
+    for i, name in enumerate(d["axes"]):
+        assert d["axes"][name]["apparent_mass"] == pytest.approx(1.0 / A[i, i], rel=1e-10)
+    assert d["axes"]["x"]["apparent_mass"] == pytest.approx(0.96, abs=0.005)
+    # The distribution over the 200 configurations, recomputed row by row.
+    Q = sc.configurations
+    arm = load_arm("panda")
+    data = arm.data()
+    import pinocchio as pin
+
+    z = []
+    for q in Q:
+        J = pin.computeFrameJacobian(arm.model, data, q, arm.frame_id, pin.LOCAL_WORLD_ALIGNED)
+        M = pin.crba(arm.model, data, q)
+        M = np.triu(M) + np.triu(M, 1).T
+        z.append(1.0 / (J[2] @ np.linalg.solve(M, J[2])))
+    dz = d["distribution"]["z"]
+    assert dz["min"] == pytest.approx(min(z)) and dz["max"] == pytest.approx(max(z))
+    assert dz["median"] == pytest.approx(float(np.median(z)))
+    heavy = d["extremes"]["z"]["heaviest"][0]
+    assert heavy["apparent_mass"] == pytest.approx(max(z))
+    assert np.allclose(heavy["configuration"], Q[int(np.argmax(z))])
+
+
+def test_arm_table_and_plots(small, tmp_path):
+    code, text, err = run("arm", str(small), "--plot", str(tmp_path / "figs"))
+    assert code == 0, err
+    assert "apparent mass" in text and "0.96 kg" in text
+    assert (tmp_path / "figs" / "distributions.png").stat().st_size > 1000
+    assert (tmp_path / "figs" / "ellipsoid.png").stat().st_size > 1000
+
+
+def test_analyze_arm_axes_equal_the_1dof_analysis_of_each_axis(tmp_path):
+    path = edited(tmp_path, EXAMPLE, {"arm.configurations": "random:2"})
+    d = run_json("analyze", str(path), "--axis", "z,rz")
+    assert set(d["axes"]) == {"z", "rz"}
+    sc = load_arm_scenario(path)
+    A = dynamics(sc.arm, sc.configuration).A[0]
+    # z is in contact (the scenario's environment and reference); rz in free space.
+    for name, i, env, ref in (
+        ("z", 2, sc.environment, sc.reference),
+        ("rz", 5, Environment(0.0, 0.0, 0.0), Reference(0.0)),
+    ):
+        m = 1.0 / A[i, i]
+        red = d["arm"]["reduction"][name]
+        one = Scenario(
+            name=f"{sc.name} [{name}]",
+            robot=Robot(
+                m,
+                red["damping"],
+                0.0,
+                force_limit=red["force_limit"],
+                velocity_limit=red["velocity_limit"],
+            ),
+            environment=env,
+            target=Target(m, sc.target.damping[i], sc.target.stiffness[i]),
+            force_sensor=sc.force_sensor,
+            control=sc.control,
+            reference=ref,
+            simulation=Simulation(
+                sc.simulation.duration, sc.simulation.initial_position if name == "z" else 0.0
+            ),
+            task=sc.task
+            if name == "z"
+            else type(sc.task)(sc.task.kind, None, sc.task.passive_required),
+        )
+        want = analyze(one).to_dict()
+        got = d["axes"][name]
+        assert got["impedance"]["sampled"]["spectral_radius"] == pytest.approx(
+            want["impedance"]["sampled"]["spectral_radius"], rel=1e-9
+        )
+        assert got["impedance"]["steady_state"] == pytest.approx(want["impedance"]["steady_state"])
+    assert d["arm"]["worst_axis"]["impedance"] in ("z", "rz")
+
+
+def test_arm_bad_input_is_one_line(tmp_path):
+    path = edited(tmp_path, EXAMPLE, {"contact.axis": "up"})
+    code, out, err = run("arm", str(path))
+    assert code == 2 and out == ""
+    assert err.strip().startswith("error: contact.axis = 'up'") and err.count("\n") == 1
+    code, _, err = run("analyze", str(edited(tmp_path, EXAMPLE)), "--axis", "w")
+    assert code == 2 and "--axis 'w'" in err
