@@ -17,10 +17,12 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 
 from compliant.analysis.maps import (
+    PASSIVE_CHUNK,
     PERIODIC_PORT,
     check_key,
     evaluate_grid,
@@ -31,6 +33,7 @@ from compliant.analysis.maps import (
     stability_of,
     validate_value,
 )
+from compliant.executor import Executor
 from compliant.models.batch import ParameterBatch, scenario_value
 from compliant.models.parameters import Architecture, ParameterError, Scenario
 
@@ -130,7 +133,12 @@ def default_range(scenario: Scenario, key: str) -> tuple[float, float]:
 
 
 def _flags(
-    scenario: Scenario, arch: Architecture, key: str, sampled: bool, passive: bool
+    scenario: Scenario,
+    arch: Architecture,
+    key: str,
+    sampled: bool,
+    passive: bool,
+    executor: Executor | None = None,
 ) -> Callable[[np.ndarray], dict[str, np.ndarray]]:
     """``values -> {"stable": bool array, "passive": bool array}`` (one batch per call)."""
 
@@ -138,12 +146,21 @@ def _flags(
         axis = make_axis(scenario, key, values, what="--param")
         out = {
             "stable": evaluate_grid(
-                scenario, axis, None, lambda pb: stability_of(pb, arch, sampled)
+                scenario,
+                axis,
+                None,
+                partial(stability_of, arch=arch, sampled=sampled),
+                executor=executor,
             )["stable"]
         }
         if passive:
             out["passive"] = evaluate_grid(
-                scenario, axis, None, lambda pb: passive_of(pb, arch, sampled), chunk=256
+                scenario,
+                axis,
+                None,
+                partial(passive_of, arch=arch, sampled=sampled),
+                chunk=PASSIVE_CHUNK,
+                executor=executor,
             )["passive"]
         return {k: np.asarray(v, bool) for k, v in out.items()}
 
@@ -208,6 +225,7 @@ def limits(
     passive: bool = True,
     rtol: float = RTOL,
     scan: int = SCAN,
+    executor: Executor | None = None,
 ) -> Limits:
     """Intervals of ``key`` in ``[lo, hi]`` where ``arch`` is stable (in contact) and passive.
 
@@ -227,6 +245,10 @@ def limits(
         Each edge is bracketed to ``(upper - lower) <= rtol * max(|lower|, |upper|)``.
     scan : int
         Scan points before bisection (>= 3).
+    executor : Executor, optional
+        Where the scan and each bisection step run (:mod:`compliant.executor`;
+        default this process). The steps depend on each other: a cluster
+        helps the scan, and adds one round trip per step.
 
     Raises
     ------
@@ -249,7 +271,7 @@ def limits(
         raise ParameterError(f"scan = {scan}: need at least 3 points")
     if passive and periodic(scenario, arch, sampled):
         passive = False
-    fn = _flags(scenario, arch, key, sampled, passive)
+    fn = _flags(scenario, arch, key, sampled, passive, executor)
     names = ("stable", "passive") if passive else ("stable",)
     if kind == "int":
         values = np.arange(np.ceil(lo), np.floor(hi) + 1.0)

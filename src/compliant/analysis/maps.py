@@ -38,6 +38,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, fields, is_dataclass
+from functools import partial
 from typing import Any
 
 import numba as nb
@@ -47,6 +48,7 @@ from compliant._threads import single_threaded_blas
 from compliant.analysis.fastlinalg import _eig_one, extremes
 from compliant.analysis.loops import _measurement_map
 from compliant.controllers.base import architecture
+from compliant.executor import Executor, InProcess
 from compliant.models.batch import STRUCTURAL_ZERO, ParameterBatch, scenario_value
 from compliant.models.parameters import Architecture, ParameterError, Scenario
 from compliant.models.plant import (
@@ -63,8 +65,9 @@ RADIUS_TOL = 1e-11
 ABSCISSA_RTOL = 1e-11
 #: Most values one axis may have.
 MAX_COUNT = 100_000
-#: Grid points per compiled stability pass (bounds memory, sets progress steps).
-CHUNK = 32_768
+#: Grid points per compiled stability pass: about a second of one core's work
+#: (6-9 us a point) and at most ~250 MB (up to ~1.8 kB a point); one task on a cluster.
+CHUNK = 131_072
 #: Grid points per passivity pass (its frequency grid makes each point ~1e3 solves).
 PASSIVE_CHUNK = 256
 #: Float keys that the controllers read from the scenario itself (structure):
@@ -347,18 +350,28 @@ def evaluate_grid(
     scenario: Scenario,
     x: Axis,
     y: Axis | None,
-    evaluate: Callable[[ParameterBatch], dict[str, np.ndarray]],
+    evaluate: Callable[..., dict[str, np.ndarray]],
     *,
     group_by_value: frozenset[str] = GROUP_BY_VALUE,
-    chunk: int = CHUNK,
+    chunk: int | Callable[[Scenario], int] = CHUNK,
     progress: Callable[[int, int], None] | None = None,
+    executor: Executor | None = None,
+    seeded: bool = False,
 ) -> dict[str, np.ndarray]:
     """Evaluate ``evaluate`` over the grid, batch by batch, into grid-shaped arrays.
 
     ``evaluate(pb)`` returns arrays broadcastable to ``pb.shape``; the grid is
     split by structure (see the module docstring) and each group into batches
-    of about ``chunk`` points. ``progress(done, total)`` is called after each
-    batch, in points; a KeyboardInterrupt between batches propagates.
+    of about ``chunk`` points (an int, or a function of the group's scenario).
+    ``progress(done, total)`` is called after each batch, in points; a
+    KeyboardInterrupt between batches propagates.
+
+    The batches are the same whichever ``executor`` evaluates them
+    (:mod:`compliant.executor`; default in this process), and so are the
+    results. With ``seeded``, batch number ``k`` (counted over the whole grid
+    in the order the batches are cut: groups, then rows, then columns) is
+    evaluated as ``evaluate(pb, ss)`` with its own random stream
+    ``ss = numpy.random.SeedSequence(pb.scenario.simulation.seed, spawn_key=(k,))``.
 
     Returns
     -------
@@ -368,22 +381,40 @@ def evaluate_grid(
         raise ParameterError(f"the x and y axes must be different keys (both {x.key})")
     shape = grid_shape(x, y)
     total = int(np.prod(shape))
-    out: dict[str, np.ndarray] = {}
-    done = 0
+    batches: list[tuple[ParameterBatch, Any]] = []
     for g in _groups(scenario, x, y, group_by_value):
-        for pb, where in _chunks(g, x, y, chunk):
-            res = evaluate(pb)
-            sub = tuple(len(w) for w in where)
-            for name, val in res.items():
-                val = np.asarray(val)
-                if name not in out:
-                    fill = False if val.dtype == bool else np.nan
-                    out[name] = np.full(shape, fill, dtype=val.dtype)
-                out[name][np.ix_(*where)] = np.broadcast_to(val, sub)
-            done += int(np.prod(sub))
-            if progress is not None:
-                progress(done, total)
+        size = chunk(g.scenario) if callable(chunk) else chunk
+        batches.extend(_chunks(g, x, y, size))
+    items: list[tuple[Any, ...]] = [
+        (pb, np.random.SeedSequence(pb.scenario.simulation.seed, spawn_key=(k,)))
+        if seeded
+        else (pb,)
+        for k, (pb, _) in enumerate(batches)
+    ]
+    sizes = [int(np.prod([len(w) for w in where])) for _, where in batches]
+    done = 0
+
+    def step(i: int) -> None:
+        nonlocal done
+        done += sizes[i]
+        if progress is not None:
+            progress(done, total)
+
+    results = (executor or InProcess()).map(partial(_apply, evaluate), items, step)
+    out: dict[str, np.ndarray] = {}
+    for (_, where), res in zip(batches, results, strict=True):
+        sub = tuple(len(w) for w in where)
+        for name, val in res.items():
+            val = np.asarray(val)
+            if name not in out:
+                fill = False if val.dtype == bool else np.nan
+                out[name] = np.full(shape, fill, dtype=val.dtype)
+            out[name][np.ix_(*where)] = np.broadcast_to(val, sub)
     return out
+
+
+def _apply(evaluate: Callable[..., dict[str, np.ndarray]], args: tuple[Any, ...]) -> Any:
+    return evaluate(*args)
 
 
 # ------------------------------------------------- compiled loop eigenvalues
@@ -845,6 +876,7 @@ def stability_map(
     sampled: bool = True,
     passive: bool = True,
     progress: Callable[[int, int], None] | None = None,
+    executor: Executor | None = None,
 ) -> StabilityMap:
     """Stability (and port passivity) of ``arch`` in contact over the grid ``x`` (, ``y``).
 
@@ -861,6 +893,8 @@ def stability_map(
     progress : callable, optional
         ``progress(done, total)`` in grid points, the passivity pass counted
         after the stability pass (``total`` is twice the grid then).
+    executor : Executor, optional
+        Where the chunks run (:mod:`compliant.executor`; default this process).
 
     Raises
     ------
@@ -887,10 +921,15 @@ def stability_map(
     flags = None
     with single_threaded_blas():
         res = evaluate_grid(
-            scenario, x, y, lambda pb: stability_of(pb, arch, sampled), progress=prog(0)
+            scenario,
+            x,
+            y,
+            partial(stability_of, arch=arch, sampled=sampled),
+            progress=prog(0),
+            executor=executor,
         )
         if passive:
-            flags = _passive_grid(scenario, arch, sampled, x, y, prog(n))
+            flags = _passive_grid(scenario, arch, sampled, x, y, prog(n), executor)
     if passive:
         methods = {passivity_method(ParameterBatch(g.scenario), arch, sampled) for g in groups}
         method = "; ".join(sorted(methods))
@@ -914,6 +953,7 @@ def _passive_grid(
     x: Axis,
     y: Axis | None,
     progress: Callable[[int, int], None] | None,
+    executor: Executor | None = None,
 ) -> np.ndarray:
     """Passive flags over the grid, evaluated only along the axes they depend on.
 
@@ -926,9 +966,10 @@ def _passive_grid(
             scenario,
             ax,
             ay,
-            lambda pb: passive_of(pb, arch, sampled),
+            partial(passive_of, arch=arch, sampled=sampled),
             chunk=PASSIVE_CHUNK,
             progress=progress,
+            executor=executor,
         )["passive"]
 
     shape = grid_shape(x, y)

@@ -143,6 +143,14 @@ def _architectures(scenario: Scenario, choice: str) -> list[Architecture]:
 
 FileArg = Annotated[Path, typer.Argument(help="Scenario TOML file.", show_default=False)]
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print one JSON object instead.")]
+SchedulerOpt = Annotated[
+    str,
+    typer.Option(
+        "--scheduler",
+        help="Where the chunks run: local (this process), local:N (N worker processes) or "
+        "a dask scheduler's address, tcp://host:8786 (docs/cluster.md). Same results.",
+    ),
+]
 
 
 def _num(v: float | None, fmt: str) -> str:

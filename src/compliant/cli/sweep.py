@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
+from functools import partial
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
 
@@ -15,6 +16,7 @@ from rich.table import Table
 from compliant.cli.common import (
     FileArg,
     JsonOpt,
+    SchedulerOpt,
     UsageError,
     app,
     err,
@@ -23,11 +25,14 @@ from compliant.cli.common import (
     print_json,
     staged,
 )
+from compliant.executor import LOCAL, open_executor, parse_scheduler
 from compliant.io.scenario import load
 from compliant.models.parameters import Architecture, Scenario
 
 if TYPE_CHECKING:
     from compliant.analysis.maps import Axis
+    from compliant.executor import Executor
+    from compliant.models.batch import ParameterBatch
 
 TIMES = ("sampled", "continuous")
 PRESETS = ("z-width",)
@@ -145,30 +150,47 @@ def _axes(
     return ax, ay
 
 
-def _simulation_map(
-    scenario: Scenario, arch: Architecture, x: Any, y: Any, progress: Callable[[int, int], None]
-) -> Any:
-    """Batch simulation over the grid (the simulator's own batched path per group)."""
-    from compliant.analysis.maps import SIMULATION_GROUP_BY_VALUE, SimulationMap, evaluate_grid
-    from compliant.simulate.engine import CHUNK, simulate_batch
+def _simulated(
+    arch: Architecture, pb: ParameterBatch, seed: np.random.SeedSequence
+) -> dict[str, np.ndarray]:
+    """One chunk of a simulated grid: the verdicts of the batch simulator."""
+    from compliant.simulate.engine import simulate_batch
 
-    def run(pb: Any) -> dict[str, np.ndarray]:
-        r = simulate_batch(pb, arch)
-        return {
-            "stable": r.stable,
-            "diverged": np.isfinite(r.diverged_at),
-            "peak_force": r.peak_force,
-            "final_force": r.final_force,
-        }
+    r = simulate_batch(pb, arch, seed=seed)
+    return {
+        "stable": r.stable,
+        "diverged": np.isfinite(r.diverged_at),
+        "peak_force": r.peak_force,
+        "final_force": r.final_force,
+    }
+
+
+def _simulation_map(
+    scenario: Scenario,
+    arch: Architecture,
+    x: Any,
+    y: Any,
+    progress: Callable[[int, int], None],
+    executor: Executor | None = None,
+) -> Any:
+    """Batch simulation over the grid (the simulator's own batched path per chunk).
+
+    Chunks of :func:`compliant.simulate.engine.grid_chunk` variants, each with
+    its own noise stream (``evaluate_grid(..., seeded=True)``).
+    """
+    from compliant.analysis.maps import SIMULATION_GROUP_BY_VALUE, SimulationMap, evaluate_grid
+    from compliant.simulate.engine import grid_chunk
 
     res = evaluate_grid(
         scenario,
         x,
         y,
-        run,
+        partial(_simulated, arch),
         group_by_value=SIMULATION_GROUP_BY_VALUE,
-        chunk=CHUNK,
+        chunk=grid_chunk,
         progress=progress,
+        executor=executor,
+        seeded=True,
     )
     return SimulationMap(
         arch,
@@ -235,6 +257,7 @@ def sweep(
     out_dir: Annotated[
         Path | None, typer.Option("--out", help="Folder for map.png and map.csv.")
     ] = None,
+    scheduler: SchedulerOpt = LOCAL,
     as_json: JsonOpt = False,
 ) -> None:
     """Stability and passivity map over one or two scenario keys (linear loop in contact)."""
@@ -247,6 +270,7 @@ def sweep(
     )
 
     sampled = _time(time)
+    where = parse_scheduler(scheduler)
     if preset is not None and preset not in PRESETS:
         raise UsageError(f"--preset {preset!r}: must be one of {', '.join(PRESETS)}")
     scenario = load(file)
@@ -255,8 +279,8 @@ def sweep(
     if simulate and not sampled:
         raise UsageError("--simulate runs the sampled-data simulator; drop --time continuous")
     if simulate:
-        with _progress("simulating") as progress:
-            sm = _simulation_map(scenario, arch, ax, ay, progress)
+        with open_executor(where) as ex, _progress("simulating") as progress:
+            sm = _simulation_map(scenario, arch, ax, ay, progress, ex)
         columns = {
             "stable": sm.stable,
             "diverged": sm.diverged,
@@ -292,9 +316,16 @@ def sweep(
             out_dir,
         )
         return
-    with _progress("mapping") as progress:
+    with open_executor(where) as ex, _progress("mapping") as progress:
         m = stability_map(
-            scenario, arch, ax, ay, sampled=sampled, passive=not no_passive, progress=progress
+            scenario,
+            arch,
+            ax,
+            ay,
+            sampled=sampled,
+            passive=not no_passive,
+            progress=progress,
+            executor=ex,
         )
     reference = []
     if (
@@ -423,16 +454,21 @@ def limits(
     no_passive: Annotated[
         bool, typer.Option("--no-passive", help="Skip the passivity intervals.")
     ] = False,
+    scheduler: SchedulerOpt = LOCAL,
     as_json: JsonOpt = False,
 ) -> None:
     """Intervals of one key over which the loop is stable and the port passive (edges to 1e-6)."""
     from compliant.analysis.limits import limits as find
 
     sampled = _time(time)
+    where = parse_scheduler(scheduler)
     scenario = load(file)
     arch = _architecture(scenario, architecture, None)
     lo, hi = _range(range_)
-    res = find(scenario, arch, param, lo, hi, sampled=sampled, passive=not no_passive)
+    with open_executor(where) as ex:
+        res = find(
+            scenario, arch, param, lo, hi, sampled=sampled, passive=not no_passive, executor=ex
+        )
     if as_json:
         print_json(
             {

@@ -29,6 +29,15 @@ from compliant.simulate.results import BatchResult, SimulationResult, summarize
 
 #: Variants per compiled call in a batch (bounds memory; progress granularity).
 CHUNK = 2048
+#: Variant-samples per chunk of a simulated grid: about one second of one core's
+#: work (the batch kernel runs 200-300 ns per variant and sample; benchmarks/).
+CHUNK_SAMPLES = 3_000_000
+
+
+def grid_chunk(scenario: Scenario) -> int:
+    """Variants per chunk of a simulated grid: ``CHUNK_SAMPLES`` / samples per run, 16..CHUNK."""
+    n = int(round(scenario.simulation.duration / scenario.control.sample_time)) + 1
+    return max(16, min(CHUNK, CHUNK_SAMPLES // n))
 
 
 def reference_samples(scenario: Scenario, n: int, sample_time: float) -> np.ndarray:
@@ -228,15 +237,34 @@ def _windows(n: int) -> np.ndarray:
     return np.array([a, b, b, n], np.int64)
 
 
+def noise_generator(seed: int | np.random.SeedSequence, first: int) -> np.random.Generator:
+    """The sensor-noise stream of the variants from ``first`` on (one compiled call).
+
+    An int seed (``simulation.seed``) gives ``default_rng([seed, first])``; a
+    ``SeedSequence`` (a chunk's own, see
+    :func:`compliant.analysis.maps.evaluate_grid`) gives its child
+    ``SeedSequence(entropy, spawn_key=spawn_key + (first,))``.
+    """
+    if isinstance(seed, np.random.SeedSequence):
+        return np.random.default_rng(
+            np.random.SeedSequence(seed.entropy, spawn_key=(*seed.spawn_key, first))
+        )
+    return np.random.default_rng([seed, first])
+
+
 def _execute(
-    prep: _Prepared, sl: slice, record: bool, seed: int, lanes: batch_kernel.Plan | None = None
+    prep: _Prepared,
+    sl: slice,
+    record: bool,
+    seed: int | np.random.SeedSequence,
+    lanes: batch_kernel.Plan | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     a = prep.arrays
     idx = np.arange(a["par"].shape[0])[sl]
     nb_ = len(idx)
     std = a["noise_std"][idx]
     if np.any(std > 0):
-        rng = np.random.default_rng([seed, int(idx[0])])
+        rng = noise_generator(seed, int(idx[0]))
         noise = rng.standard_normal((nb_, prep.n)) * std[:, None]
     else:
         noise = np.zeros((nb_, 0))
@@ -267,7 +295,10 @@ def simulate(scenario: Scenario, arch: Architecture | str) -> SimulationResult:
 
 
 def simulate_batch(
-    pb: ParameterBatch, arch: Architecture | str, progress: Callable[[int, int], None] | None = None
+    pb: ParameterBatch,
+    arch: Architecture | str,
+    progress: Callable[[int, int], None] | None = None,
+    seed: int | np.random.SeedSequence | None = None,
 ) -> BatchResult:
     """Simulate every variant of ``pb`` (summaries only), in chunks of :data:`CHUNK`.
 
@@ -276,7 +307,8 @@ def simulate_batch(
     for what it does not cover).
 
     ``progress(done, total)`` is called after each chunk; a KeyboardInterrupt
-    between chunks propagates with nothing half-written.
+    between chunks propagates with nothing half-written. ``seed`` (default
+    ``simulation.seed``) seeds the sensor noise (:func:`noise_generator`).
     """
     arch = Architecture(arch)
     with single_threaded_blas():
@@ -287,7 +319,9 @@ def simulate_batch(
         summary = np.zeros((B, len(kernel.SUMMARY)))
         for start in range(0, B, CHUNK):
             sl = slice(start, min(B, start + CHUNK))
-            _, summary[sl] = _execute(prep, sl, False, pb.scenario.simulation.seed, plan)
+            _, summary[sl] = _execute(
+                prep, sl, False, pb.scenario.simulation.seed if seed is None else seed, plan
+            )
             if progress is not None:
                 progress(sl.stop, B)
     return BatchResult.from_summary(pb, arch, summary, prep.sample_time, prep.n)
