@@ -110,3 +110,15 @@ def test_arm_bad_input_is_one_line(tmp_path):
     assert err.strip().startswith("error: contact.axis = 'up'") and err.count("\n") == 1
     code, _, err = run("analyze", str(edited(tmp_path, EXAMPLE)), "--axis", "w")
     assert code == 2 and "--axis 'w'" in err
+
+
+def test_workspace_cli(tmp_path):
+    path = edited(tmp_path, "arm_panda_wrist.toml", {"arm.configurations": "random:30"})
+    d = run_json("workspace", str(path), "--axis", "rz")
+    assert list(d["axes"]) == ["rz"] and "impedance" in d["axes"]["rz"]
+    assert d["worst_axis"]["impedance"]["axis"] == "rz"
+    code, text, err = run("workspace", str(path), "--axis", "z", "--plot", str(tmp_path / "w"))
+    assert code == 0, err
+    assert "K_e limit" in text and (tmp_path / "w" / "workspace.png").exists()
+    code, _, err = run("workspace", str(path), "--architecture", "hybrid")
+    assert code == 2 and "--architecture 'hybrid'" in err

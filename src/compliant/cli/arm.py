@@ -234,3 +234,126 @@ def analyze_arm(sc: ArmScenario, axes: tuple[str, ...], as_json: bool) -> None:
             + ("every axis stable" if stable[arch] else "UNSTABLE on at least one axis"),
             markup=False,
         )
+
+
+@app.command("workspace")
+@guarded
+def workspace_command(
+    file: FileArg,
+    as_json: JsonOpt = False,
+    axis: AxisOpt = None,
+    architecture: Annotated[
+        str | None,
+        typer.Option(
+            "--architecture",
+            help="impedance, admittance or both (default: what arm.interface runs).",
+            show_default=False,
+        ),
+    ] = None,
+    plot: Annotated[
+        Path | None,
+        typer.Option("--plot", help="Folder for workspace.png (stiffness limits per axis)."),
+    ] = None,
+) -> None:
+    """Stability, stiffness limit and damping for stability of each axis over the configurations."""
+    from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
+
+    from compliant.analysis.arm import unit
+    from compliant.analysis.workspace import workspace
+    from compliant.cli.common import err
+    from compliant.io.scenario import load_arm
+    from compliant.models.parameters import Architecture
+
+    axes = parse_axes(axis)
+    archs: tuple[Architecture, ...] | None = None
+    if architecture is not None:
+        choices = {
+            "impedance": (Architecture.IMPEDANCE,),
+            "admittance": (Architecture.ADMITTANCE,),
+            "both": (Architecture.IMPEDANCE, Architecture.ADMITTANCE),
+        }
+        if architecture not in choices:
+            raise UsageError(
+                f"--architecture {architecture!r}: must be one of impedance, admittance, both"
+            )
+        archs = choices[architecture]
+    sc = load_arm(file)
+    with Progress(
+        SpinnerColumn(),
+        TextColumn("{task.description}"),
+        TimeElapsedColumn(),
+        console=err,
+        transient=True,
+        disable=not err.is_terminal,
+    ) as bar:
+        task = bar.add_task("workspace", total=None)
+        wmap = workspace(
+            sc, archs, axes, progress=lambda s: bar.update(task, description=f"workspace: {s}")
+        )
+    if not wmap.maps:
+        raise ParameterError(
+            "no axis and architecture can be evaluated: "
+            + "; ".join(wmap.reasons.values())
+            + (f"; {sc.name}: check arm.interface and force_sensor" if not wmap.reasons else "")
+        )
+    data = wmap.to_dict()
+    with staged(plot) as tmp:
+        if tmp is not None:
+            from compliant.report.arm_figures import workspace_figure
+            from compliant.report.figures import save_png
+
+            save_png(workspace_figure(wmap), str(tmp / "workspace.png"))
+    if as_json:
+        print_json(data)
+        return
+    t = Table(
+        title=f"{sc.name}: {data['configurations']['count']} configurations "
+        f"({data['configurations']['source']}), {sc.contact.name} in contact"
+    )
+    for c in (
+        "axis",
+        "architecture",
+        "stable",
+        "spectral radius max",
+        "K_e limit min",
+        "median",
+        "damping for stability max",
+    ):
+        t.add_column(c)
+    for m in wmap.maps:
+        s = m.summary()
+        k_unit = "N/m" if m.axis in ("x", "y", "z") else "N m/rad"
+        t.add_row(
+            m.axis,
+            m.architecture.value,
+            f"{100 * (s['stable_fraction'] or 0):.1f} %",
+            _g(s["spectral_radius"]["max"], ".6f"),
+            "inf"
+            if s["stiffness_limit"]["min"] is None
+            else f"{s['stiffness_limit']['min']:.4g} {k_unit}",
+            "inf"
+            if s["stiffness_limit"]["median"] is None
+            else f"{s['stiffness_limit']['median']:.4g}",
+            f"{_g(s['damping_for_stability']['max'])} {unit('damping', m.axis)}",
+        )
+    out.print(t)
+    for name, why in wmap.reasons.items():
+        out.print(f"{name}: {why}", markup=False)
+    for m in wmap.maps:
+        bad = m.failing()
+        if bad.size:
+            i = int(bad[0])
+            q = ", ".join(f"{v:.3f}" for v in wmap.reduction.q[i])
+            out.print(
+                f"{m.axis} {m.architecture.value}: the chosen gains fail at {bad.size} "
+                f"configurations, e.g. #{i} q = [{q}]",
+                markup=False,
+                highlight=False,
+            )
+    for arch, w in data["worst_axis"].items():
+        out.print(
+            f"{arch}: worst axis {w['axis']} (lowest stiffness limit, {w['stiffness_limit']:.4g})",
+            markup=False,
+        )
+    if plot is not None:
+        out.print(f"wrote workspace.png to {plot}", markup=False)

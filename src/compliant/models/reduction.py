@@ -300,8 +300,12 @@ def reduce(
     axes_frame: AxesFrame | str = AxesFrame.WORLD,
     locked: Sequence[int] = (),
     joint_servo: JointServo | None = None,
+    force_limits: bool = True,
 ) -> Reduction:
     """The per-axis 1-DOF properties at every configuration (rows of ``q``).
+
+    ``force_limits = False`` skips the force limits (NaN), which with held
+    directions take one linear program per configuration and axis.
 
     Examples
     --------
@@ -354,7 +358,9 @@ def reduce(
         if joint_servo is not None:
             out["ks"][:, a] = (joint_servo.stiffness * shape**2).sum(axis=1)
             out["ds"][:, a] = (joint_servo.damping * shape**2).sum(axis=1)
-        if len(S) == 1:
+        if not force_limits:
+            fp = fn = np.full(k, np.nan)
+        elif len(S) == 1:
             fp, fn = _force_limits_free(J[:, a, :], g, e)
         else:
             fp = np.array([force_limit_lp(J[j, S, :], g[j], e, 1) for j in range(k)])

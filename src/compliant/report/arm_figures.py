@@ -6,8 +6,9 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from compliant.analysis.arm import ArmProperties, unit
+from compliant.analysis.workspace import WorkspaceMap
 from compliant.models.arm import AXES
-from compliant.report.figures import STYLE, _fig, plt
+from compliant.report.figures import STYLE, _fig, color, plt
 
 
 def distribution_figure(props: ArmProperties) -> Figure:
@@ -75,4 +76,35 @@ def ellipsoid_figure(props: ArmProperties) -> Figure:
             + ", ".join(f"{x:.3g}" for x in sorted(radii))
             + " kg along the principal directions"
         )
+    return fig
+
+
+def workspace_figure(wmap: WorkspaceMap) -> Figure:
+    """Per axis the distribution of the stiffness limit over the configurations."""
+    fig, axes = _fig(2, 3, (9.0, 5.0))
+    for ax, name in zip(axes, AXES, strict=True):
+        ms = [m for m in wmap.maps if m.axis == name]
+        if not ms:
+            ax.set_title(f"{name}: {wmap.reasons.get(name, 'not evaluated')}"[:40])
+            continue
+        for m in ms:
+            v = m.stiffness_limit[m.valid]
+            v = v[np.isfinite(v)]
+            if v.size:
+                lo, hi = v.min(), v.max()
+                bins = np.geomspace(lo, hi * 1.0001, 25) if hi > lo else 5
+                ax.hist(
+                    v,
+                    bins=bins,
+                    alpha=0.6,
+                    label=m.architecture.value,
+                    color=color(m.architecture.value),
+                )
+                if hi > lo:
+                    ax.set_xscale("log")
+            frac = float(m.stable[m.valid].mean()) if m.valid.any() else 0.0
+            ax.set_title(f"{name}: stable at the gains {100 * frac:.0f} %")
+        ax.set_xlabel(f"largest stable K_e ({'N/m' if name in ('x', 'y', 'z') else 'N m/rad'})")
+        ax.legend()
+    fig.suptitle(f"{wmap.scenario.name}: {wmap.reduction.q.shape[0]} configurations")
     return fig
