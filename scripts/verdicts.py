@@ -17,6 +17,8 @@ def main() -> None:
     print("| example | hardware | decision flow | verdict | tuned target (M_d, D_d, K_d) |")
     print("| --- | --- | --- | --- | --- |")
     for path in sorted((ROOT / "examples").glob("*.toml")):
+        if path.name.startswith("arm_"):  # arm scenarios: per axis, see docs/arms.md
+            continue
         sc = load(path)
         c = choose(sc)
         if c.recommendation == "none":
