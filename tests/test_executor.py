@@ -246,12 +246,11 @@ def test_sweep_through_the_scheduler_writes_the_same_bytes(cluster, tmp_path):
 
 
 def test_monte_carlo_through_the_scheduler_writes_the_same_bytes(cluster, tmp_path):
-    path = _noisy(tmp_path)
-    # 5001 samples a run: chunks of 599 variants (grid_chunk), here one per row
-    # and so two noise streams.
+    path = _noisy(tmp_path, **{"simulation.duration": 1.0})
+    # Each delay is its own group, and so its own chunk and noise stream.
     args = [
         "sweep", path, "--architecture", "admittance", "--simulate",
-        "--x", "environment.stiffness=1e2:1e6:300:log", "--y", "target.damping=50:80:2",
+        "--x", "environment.stiffness=1e2:1e6:400:log", "--y", "control.delay_steps=0:2:3",
     ]  # fmt: skip
     for where in ("local", cluster.address):
         code, _, err = run(*args, "--scheduler", where, "--out", str(tmp_path / where[:5]))
@@ -334,7 +333,8 @@ def test_ctrl_c_cancels_the_chunks_and_writes_nothing(cluster, tmp_path):
             "admittance",
             "--simulate",
             "--x",
-            "environment.stiffness=1e2:1e6:5000:log",
+            # 10 chunks of 4000 variants of 5001 samples: seconds of work.
+            "environment.stiffness=1e2:1e6:40000:log",
             "--scheduler",
             cluster.address,
             "--out",

@@ -29,15 +29,22 @@ from compliant.simulate.results import BatchResult, SimulationResult, summarize
 
 #: Variants per compiled call in a batch (bounds memory; progress granularity).
 CHUNK = 2048
-#: Variant-samples per chunk of a simulated grid: about one second of one core's
-#: work (the batch kernel runs 200-300 ns per variant and sample; benchmarks/).
-CHUNK_SAMPLES = 3_000_000
+#: Variant-samples per chunk of a simulated grid: enough for the batch kernel's
+#: lanes (``batch_kernel.MIN_STEPS``), about a second of one core's work on them
+#: (15-65 ns per variant and sample; benchmarks/bench_cluster.py).
+CHUNK_SAMPLES = batch_kernel.MIN_STEPS
+#: Most variants per chunk of a simulated grid (bounds memory for short runs).
+MAX_GRID_CHUNK = 32_768
 
 
 def grid_chunk(scenario: Scenario) -> int:
-    """Variants per chunk of a simulated grid: ``CHUNK_SAMPLES`` / samples per run, 16..CHUNK."""
+    """Variants per chunk of a simulated grid: ``CHUNK_SAMPLES`` / samples per run, rounded up.
+
+    At least 16 and at most :data:`MAX_GRID_CHUNK`; a function of the scenario
+    alone, so the chunks (and their noise streams) are the same wherever they run.
+    """
     n = int(round(scenario.simulation.duration / scenario.control.sample_time)) + 1
-    return max(16, min(CHUNK, CHUNK_SAMPLES // n))
+    return max(16, min(MAX_GRID_CHUNK, -(-CHUNK_SAMPLES // n)))
 
 
 def reference_samples(scenario: Scenario, n: int, sample_time: float) -> np.ndarray:
