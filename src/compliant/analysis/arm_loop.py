@@ -1,0 +1,421 @@
+"""The linearised full loop of an arm in contact: every joint, the law's states, sampled exactly.
+
+At the equilibrium of the closed loop in contact (joints at rest, the law's
+state at its fixed point), the continuous plant
+
+    M(q) qdd + C(q, v) v + g(q) = tau(u, q, v) - D_j v + J^T (f_ext n)
+
+(Pinocchio's ABA; ``tau`` the held command on torque hardware, through the
+first-order torque loop where it has one, or the joint servo plus gravity
+compensation on position hardware; the contact's spring-damper along ``n``)
+is linearised by central differences and discretised exactly with the held
+command (ZOH). The sampled law is linearised by central differences of the
+very function the simulator runs
+(:meth:`compliant.controllers.cartesian.CartesianLaw.step`), with the wrench
+it would measure. The one-sample map of ``[q, v, (torque-loop), law state,
+delay buffer]`` gives the spectral radius, the dominant mode and, by bisection
+over ``K_e``, the largest stable environment stiffness.
+
+A redundant arm under admittance control has ``n - 6`` modes at exactly
+``z = 1``: the joint reference's nullspace, which the law never corrects (as
+ros2_controllers' admittance rule). They neither grow nor decay; they are
+counted as ``neutral`` and left out of the verdict.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from compliant.analysis.summary import STABILITY_RTOL, DominantMode, dominant_mode
+from compliant.controllers.cartesian import ArmSetup, arm_setup, position_servo_torque
+from compliant.models.arm_contact import as_jacobian, as_square, move_along
+from compliant.models.parameters import Architecture, Interface, ParameterError
+from compliant.models.plant import zoh_discretize
+
+#: Eigenvalues this close to ``z = 1`` are the neutral modes of the module docstring.
+NEUTRAL_TOL = 1e-6
+#: Relative central-difference step.
+FD_STEP = 1e-6
+
+
+@dataclass(frozen=True)
+class Equilibrium:
+    """Where the closed loop rests in contact.
+
+    Attributes
+    ----------
+    q : numpy.ndarray
+        Joint positions (rad or m).
+    law_state : numpy.ndarray
+        The law's state at its fixed point.
+    command : numpy.ndarray
+        The held command there.
+    position : float
+        ``x`` along the contact axis (m or rad, from the tool at ``configuration``).
+    force : float
+        ``f_ext`` along the axis (N or N m; negative while pressing).
+    in_contact : bool
+    """
+
+    q: np.ndarray
+    law_state: np.ndarray
+    command: np.ndarray
+    position: float
+    force: float
+    in_contact: bool
+
+
+@dataclass(frozen=True)
+class ArmLoop:
+    """The linearised one-sample map of the whole arm at its equilibrium.
+
+    Attributes
+    ----------
+    matrix : numpy.ndarray
+        The closed-loop map ``X[k+1] = matrix X[k]``.
+    states : tuple of str
+        Names of ``X``'s entries.
+    eigenvalues : numpy.ndarray
+        Sorted by decreasing modulus.
+    spectral_radius : float
+        Largest ``|z|`` without the neutral modes.
+    neutral : int
+        Modes at ``z = 1`` left out of the verdict (module docstring).
+    stable : bool
+    dominant : DominantMode or None
+        Through ``s = ln(z) / T_s``.
+    dominant_joints : numpy.ndarray
+        ``|q|`` share of each joint in the dominant mode's eigenvector (sums to 1).
+    equilibrium : Equilibrium
+    stiffness : float
+        The ``K_e`` it was computed for.
+    """
+
+    matrix: np.ndarray
+    states: tuple[str, ...]
+    eigenvalues: np.ndarray
+    spectral_radius: float
+    neutral: int
+    stable: bool
+    dominant: DominantMode | None
+    dominant_joints: np.ndarray
+    equilibrium: Equilibrium
+    stiffness: float
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "spectral_radius": self.spectral_radius,
+            "stable": self.stable,
+            "neutral_modes": self.neutral,
+            "dominant": None if self.dominant is None else self.dominant.to_dict(),
+            "dominant_joints": [float(v) for v in self.dominant_joints],
+            "equilibrium": {
+                "q": [float(v) for v in self.equilibrium.q],
+                "position": self.equilibrium.position,
+                "force": self.equilibrium.force,
+                "in_contact": self.equilibrium.in_contact,
+            },
+            "environment_stiffness": self.stiffness,
+            "states": len(self.states),
+        }
+
+
+class _Model:
+    """The plant and law of one setup as plain functions of vectors (for differences)."""
+
+    def __init__(self, sc: Any, setup: ArmSetup, contact_on: bool) -> None:
+        self.sc, self.setup = sc, setup
+        self.law, self.contact = setup.law, setup.contact
+        self.arm = setup.law.arm
+        self.n = self.arm.n
+        self.pdata, self.ldata = self.arm.data(), self.arm.data()
+        self.contact_on = contact_on
+        self.torque = self.law.interface is Interface.TORQUE
+        bw = sc.torque_loop.bandwidth_hz if self.torque else 0.0
+        self.omega_tau = 2.0 * math.pi * bw
+        self.nx = 2 * self.n + (self.n if self.omega_tau > 0 else 0)
+        self.ref = setup.reference(sc.reference.final_position)
+        self.bias = sc.force_sensor.bias * setup.direction
+
+    def wrench(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, float, float]:
+        """The wrench on the tool, ``x`` and ``f`` (contact mode fixed: no clip at 0)."""
+        x, xdot = self.contact.state(q, v, self.pdata)
+        c = self.contact
+        f = -(c.stiffness * (x - c.position) + c.damping * xdot) if self.contact_on else 0.0
+        return f * self.setup.direction, x, f
+
+    def rhs(self, xs: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """``d/dt [q, v, (tau_a)]`` of the plant with held command ``u``."""
+        n = self.n
+        q, v = xs[:n], xs[n : 2 * n]
+        arm = self.arm
+        qp = arm.q_pin(q)
+        if self.torque:
+            tau = xs[2 * n :] if self.omega_tau > 0 else u
+        else:
+            assert self.law.servo is not None
+            tau = position_servo_torque(self.law.servo, arm.effort_limit, q, v, u)
+            tau = tau + pin.computeGeneralizedGravity(arm.model, self.pdata, qp)
+        w, _, _ = self.wrench(q, v)
+        J = as_jacobian(
+            pin.computeFrameJacobian(
+                arm.model, self.pdata, qp, arm.frame_id, pin.LOCAL_WORLD_ALIGNED
+            )
+        )
+        total = tau - arm.damping * v + J.T @ w
+        qdd = pin.aba(arm.model, self.pdata, qp, v, total)
+        out = [v, np.asarray(qdd)]
+        if self.omega_tau > 0:
+            out.append(self.omega_tau * (u - xs[2 * n :]))
+        return np.concatenate(out)
+
+    def control(self, xs: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The sampled law at plant state ``xs``: ``(command, next law state)``."""
+        n = self.n
+        q, v = xs[:n], xs[n : 2 * n]
+        w, _, _ = self.wrench(q, v)
+        return self.law.step(s, q, v, w + self.bias, self.ref, self.ldata)
+
+
+def _jacobian(f: Any, x0: np.ndarray) -> np.ndarray:
+    """Central differences of ``f`` at ``x0`` (columns per entry of ``x0``)."""
+    f0 = np.asarray(f(x0))
+    out = np.empty((f0.size, x0.size))
+    for i in range(x0.size):
+        h = FD_STEP * max(1.0, abs(x0[i]))
+        xp, xm = x0.copy(), x0.copy()
+        xp[i] += h
+        xm[i] -= h
+        out[:, i] = (np.asarray(f(xp)) - np.asarray(f(xm))) / (2.0 * h)
+    return out
+
+
+def equilibrium(sc: Any, setup: ArmSetup, contact_on: bool = True) -> Equilibrium:
+    """Solve for the rest state of the closed loop (``v = 0``, law at its fixed point).
+
+    Starts from the series-spring estimate along the axis (the 1-DOF closed
+    form with the axis' target stiffness) and solves ``qdd = 0`` and
+    ``s' = s`` together (Newton's method); a law whose rest state follows from
+    ``q`` (:attr:`~compliant.controllers.cartesian.CartesianLaw.rest_state`) is
+    solved for ``q`` alone.
+    """
+    mdl = _Model(sc, setup, contact_on)
+    n, law = mdl.n, setup.law
+    arm = mdl.arm
+    c = setup.contact
+    axis = sc.contact.axis
+    K_d = float(law.stiffness[axis])
+    x_d = sc.reference.final_position
+    k_sum = K_d + (c.stiffness if contact_on else 0.0)
+    x_guess = (K_d * x_d + (c.stiffness * c.position if contact_on else 0.0)) / max(k_sum, 1e-300)
+    try:
+        q_guess = move_along(arm, setup.configuration, x_guess * setup.direction, mdl.pdata)
+    except ParameterError:
+        q_guess = setup.configuration.copy()
+    zeros = np.zeros(n)
+    w0, _, _ = mdl.wrench(q_guess, zeros)
+    s_guess = law.initial_state(q_guess, w0 + mdl.bias, mdl.ldata)
+
+    rest = law.rest_state is not None
+
+    def state_of(z: np.ndarray) -> np.ndarray:
+        if not rest:
+            return z[n:]
+        w, _, _ = mdl.wrench(z[:n], zeros)
+        return law.rest_state(z[:n], w + mdl.bias)  # type: ignore[misc]
+
+    def residual(z: np.ndarray) -> np.ndarray:
+        q, s = z[:n], state_of(z)
+        xs = np.concatenate([q, zeros] + ([zeros] if mdl.omega_tau > 0 else []))
+        u, s1 = mdl.control(xs, s)
+        if mdl.omega_tau > 0:
+            xs[2 * n :] = u
+        qdd = mdl.rhs(xs, u)[n : 2 * n]
+        return qdd if rest else np.concatenate([qdd, s1 - s])
+
+    # Newton's method with minimum-norm steps (the admittance's nullspace is free).
+    z = q_guess.copy() if rest else np.concatenate([q_guess, s_guess])
+    r = residual(z)
+    for _ in range(30):
+        if float(np.max(np.abs(r))) < 1e-10:
+            break
+        step = np.linalg.lstsq(_jacobian(residual, z), r, rcond=1e-12)[0]
+        z_new = z - step
+        r_new = residual(z_new)
+        shrink = 0
+        while float(np.linalg.norm(r_new)) > float(np.linalg.norm(r)) and shrink < 20:
+            step *= 0.5
+            z_new = z - step
+            r_new = residual(z_new)
+            shrink += 1
+        z, r = z_new, r_new
+    if float(np.max(np.abs(r))) > 1e-6:
+        raise ParameterError(
+            "the closed loop has no rest state near arm.configuration (the Newton "
+            f"residual stays at {float(np.max(np.abs(r))):.3g}): no linearised loop"
+        )
+    q, s = z[:n], state_of(z)
+    xs = np.concatenate([q, zeros] + ([zeros] if mdl.omega_tau > 0 else []))
+    u, _ = mdl.control(xs, s)
+    _, x, f = mdl.wrench(q, zeros)
+    return Equilibrium(q, s, u, float(x), float(f), bool(contact_on and x > c.position))
+
+
+def linearize(sc: Any, arch: Architecture | str, setup: ArmSetup | None = None) -> ArmLoop:
+    """The linearised full loop of arm scenario ``sc`` under ``arch`` at its equilibrium in contact.
+
+    If the rest state with the contact spring is not in contact (the reference
+    stops short of the surface), the loop is linearised in free space.
+    """
+    arch = Architecture(arch)
+    setup = arm_setup(sc, arch) if setup is None else setup
+    T = sc.control.sample_time
+    eq = equilibrium(sc, setup, True)
+    if not eq.in_contact:
+        eq = equilibrium(sc, setup, False)
+    mdl = _Model(sc, setup, eq.in_contact)
+    n, nx = mdl.n, mdl.nx
+    zeros = np.zeros(n)
+    xs0 = np.concatenate([eq.q, zeros] + ([eq.command] if mdl.omega_tau > 0 else []))
+    u0, s0 = eq.command, eq.law_state
+    nu, ns = u0.size, s0.size
+    A = _jacobian(lambda x: mdl.rhs(x, u0), xs0)
+    B = _jacobian(lambda u: mdl.rhs(xs0, u), u0)
+    Phi, Gam = zoh_discretize(A, B, T)
+
+    def law_out(z: np.ndarray) -> np.ndarray:
+        x_full = xs0.copy()
+        x_full[: 2 * n] = z[: 2 * n]
+        u, s1 = mdl.control(x_full, z[2 * n :])
+        return np.concatenate([u, s1])
+
+    L = _jacobian(law_out, np.concatenate([xs0[: 2 * n], s0]))
+    Cx = np.zeros((nu, nx))
+    Cx[:, : 2 * n] = L[:nu, : 2 * n]
+    Cs = L[:nu, 2 * n :]
+    Fx = np.zeros((ns, nx))
+    Fx[:, : 2 * n] = L[nu:, : 2 * n]
+    Fs = L[nu:, 2 * n :]
+    d = sc.control.delay_steps
+    size = nx + ns + d * nu
+    Mcl = np.zeros((size, size))
+    Mcl[:nx, :nx] = Phi
+    Mcl[nx : nx + ns, :nx] = Fx
+    Mcl[nx : nx + ns, nx : nx + ns] = Fs
+    if d == 0:
+        Mcl[:nx, :nx] += Gam @ Cx
+        Mcl[:nx, nx : nx + ns] = Gam @ Cs
+    else:
+        b0 = nx + ns
+        Mcl[b0 : b0 + nu, :nx] = Cx
+        Mcl[b0 : b0 + nu, nx : nx + ns] = Cs
+        for i in range(1, d):
+            Mcl[b0 + i * nu : b0 + (i + 1) * nu, b0 + (i - 1) * nu : b0 + i * nu] = np.eye(nu)
+        Mcl[:nx, b0 + (d - 1) * nu : b0 + d * nu] = Gam
+    names = tuple(
+        [f"q_{i + 1}" for i in range(n)]
+        + [f"qdot_{i + 1}" for i in range(n)]
+        + ([f"tau_{i + 1}" for i in range(n)] if mdl.omega_tau > 0 else [])
+        + [f"law_{i}" for i in range(ns)]
+        + [f"cmd_{j}_{i}" for j in range(d) for i in range(nu)]
+    )
+    ev, vec = np.linalg.eig(Mcl)
+    order = np.argsort(-np.abs(ev))
+    ev, vec = ev[order], vec[:, order]
+    neutral = (
+        np.abs(ev - 1.0) < NEUTRAL_TOL
+        if arch is Architecture.ADMITTANCE
+        else np.zeros(ev.size, bool)
+    )
+    live = ev[~neutral]
+    rho = float(np.max(np.abs(live))) if live.size else 0.0
+    dom = dominant_mode(live, T)
+    k = int(np.argmax(np.abs(ev) * ~neutral)) if live.size else 0
+    share = np.abs(vec[:n, k])
+    share = share / share.sum() if share.sum() > 0 else share
+    return ArmLoop(
+        matrix=Mcl,
+        states=names,
+        eigenvalues=ev,
+        spectral_radius=rho,
+        neutral=int(neutral.sum()),
+        stable=bool(rho < 1.0 - STABILITY_RTOL),
+        dominant=dom,
+        dominant_joints=share,
+        equilibrium=eq,
+        stiffness=float(setup.contact.stiffness),
+    )
+
+
+def with_environment_stiffness(sc: Any, stiffness: float) -> Any:
+    """``sc`` with ``environment.stiffness = stiffness`` (its range moved along if it was nominal)."""
+    env = sc.environment
+    nominal = env.stiffness_range == (env.stiffness, env.stiffness)
+    env = replace(
+        env, stiffness=stiffness, stiffness_range=None if nominal else env.stiffness_range
+    )
+    return replace(sc, environment=env)
+
+
+@dataclass(frozen=True)
+class StiffnessLimit:
+    """The largest stable ``K_e`` of the linearised full loop.
+
+    Attributes
+    ----------
+    stiffness : float or None
+        N/m (N m/rad): stable from ``low`` up to it; None when unstable already at ``low``.
+    unbounded : bool
+        Stable over the whole range searched (``stiffness`` is then its top).
+    low, high : float
+        The range searched.
+    """
+
+    stiffness: float | None
+    unbounded: bool
+    low: float
+    high: float
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "largest_stable_stiffness": self.stiffness,
+            "unbounded": self.unbounded,
+            "range": [self.low, self.high],
+        }
+
+
+def largest_stable_stiffness(
+    sc: Any,
+    arch: Architecture | str,
+    low: float = 1.0,
+    high: float = 1e9,
+    points: int = 19,
+    rtol: float = 1e-3,
+) -> StiffnessLimit:
+    """First edge of instability of the full loop over ``K_e`` in ``[low, high]`` (log grid, then bisection)."""
+    arch = Architecture(arch)
+
+    def stable(k: float) -> bool:
+        return linearize(with_environment_stiffness(sc, k), arch).stable
+
+    grid = np.geomspace(low, high, points)
+    if not stable(float(grid[0])):
+        return StiffnessLimit(None, False, low, high)
+    prev = float(grid[0])
+    for k in grid[1:]:
+        if not stable(float(k)):
+            lo, hi = prev, float(k)
+            while hi / lo > 1.0 + rtol:
+                mid = math.sqrt(lo * hi)
+                if stable(mid):
+                    lo = mid
+                else:
+                    hi = mid
+            return StiffnessLimit(lo, False, low, high)
+        prev = float(k)
+    return StiffnessLimit(high, True, low, high)

@@ -1,0 +1,585 @@
+"""Cartesian impedance and admittance laws of a whole arm, at the sample instants.
+
+Each law is one function of what the controller has at sample ``k``: the joint
+positions ``q``, velocities ``v``, the measured wrench ``f`` (6: force and
+torque on the robot at the tool origin, world axes, physics.md section 1's
+sign) and the reference, plus its own state; it returns the command and its
+next state. The multibody simulator (:mod:`compliant.simulate.multibody`)
+runs these functions and the linearised loop (:mod:`compliant.analysis.arm_loop`)
+differentiates the very same functions: there is no second, hand-linearised
+copy. Zero-order hold and the whole-sample delay are timing, applied by both
+callers alike (docs/conventions.md, "Timing of one sample").
+
+Cartesian impedance (torque hardware), as the Franka example controller
+(franka_ros ``franka_example_controllers/src/cartesian_impedance_example_controller.cpp``,
+``update()``: pose error with the orientation error the axis-angle of
+``R R_d^T``; ``tau_task = J^T (-K e - D J dq)``; ``tau_nullspace = (I - J^T
+pinv(J^T)) (k_ns (q_d_nullspace - q) - 2 sqrt(k_ns) dq)``; ``tau_d = tau_task +
+tau_nullspace + coriolis``)::
+
+    tau = J^T (K (x_d - x) + D (v_d - J v)) + N (k_ns (q_ns - q) - 2 sqrt(k_ns) v)
+          + g(q) [+ C(q, v) v]
+
+with ``K, D`` diagonal in the chosen axes (world, or the tool's at ``q``) and
+``g(q)`` added because the simulated robot, unlike a Franka, does not
+compensate gravity itself. With ``control.force_feedback`` it shapes the
+inertia (physics.md section 2, item 5, in task space):
+``F = Lambda M_d^-1 (K (x_d - x) + D (v_d - xdot)) + Lambda a_d + (Lambda M_d^-1 - I) f_hat``,
+``Lambda = pinv(J M^-1 J^T)``, plus the joint damping cancelled in joint space
+(the 1-DOF law's ``+ D_r v``).
+
+Cartesian admittance, as ros2_controllers' ``admittance_rule_impl.hpp``
+(``calculate_admittance_rule``: virtual ``F = M x_ddot + D x_dot + K x`` per
+axis, mapped to joints through the kinematics): the virtual mass-spring-damper
+of the 1-DOF law (:func:`compliant.controllers.admittance.virtual_dynamics`,
+discretized by :func:`~compliant.controllers.admittance.discretize_virtual`)
+runs per axis on the virtual pose offset ``x_c`` from the reference pose; one
+Newton step of inverse kinematics per sample maps the virtual pose to the
+joint reference ``q_c`` and ``J^+ v_c`` to ``qdot_c``. Position hardware tracks
+``(q_c, qdot_c)`` with its own joint PD servo (continuous, part of the plant:
+:func:`position_servo_torque`); torque hardware runs that servo in software at
+``T_s`` with ``g(q)`` added.
+
+Limits as in the 1-DOF loop: the commanded torque is clipped at the joint
+effort limits, the commanded joint velocity at the joint velocity limits.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from compliant.models.arm import ArmModel, AxesFrame
+from compliant.models.arm_contact import (
+    as_jacobian,
+    as_square,
+    ArmContact,
+    Pose,
+    offset_pose,
+    pose_error,
+    q_pin_function,
+)
+from compliant.models.parameters import (
+    Architecture,
+    Discretization,
+    Interface,
+    ParameterError,
+    VelocityEstimate,
+)
+
+
+@dataclass(frozen=True, eq=False)
+class CartesianReference:
+    """The reference at one sample: pose and its twist and acceleration (world axes, 6 each)."""
+
+    pose: Pose
+    twist: np.ndarray
+    acceleration: np.ndarray
+
+
+def _blockrot(R: np.ndarray) -> np.ndarray:
+    out = np.zeros((6, 6))
+    out[:3, :3] = R
+    out[3:, 3:] = R
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class JointServoGains:
+    """Joint PD servo ``tau = Kp (q_c - q) + Kv (qdot_c - v)``, per joint (N m/rad, N m s/rad)."""
+
+    stiffness: np.ndarray
+    damping: np.ndarray
+
+
+def position_servo_torque(
+    servo: JointServoGains,
+    effort_limit: np.ndarray,
+    q: np.ndarray,
+    v: np.ndarray,
+    command: np.ndarray,
+) -> np.ndarray:
+    """The position hardware's joint servo (continuous), without its gravity compensation.
+
+    ``clip(Kp (q_c - q) + Kv (qdot_c - v), -tau_max, tau_max)`` with
+    ``command = [q_c, qdot_c]``; the hardware adds ``g(q)`` on top (MuJoCo's
+    ``gravcomp`` in the simulator).
+    """
+    n = q.shape[0]
+    tau = servo.stiffness * (command[:n] - q) + servo.damping * (command[n:] - v)
+    return np.clip(tau, -effort_limit, effort_limit)
+
+
+@dataclass(frozen=True, eq=False)
+class CartesianLaw(ABC):
+    """What every Cartesian law shares: the arm, timing, gains, sensing and limits.
+
+    Parameters
+    ----------
+    arm : ArmModel
+        The robot model (Pinocchio ``model`` constant; every call takes a ``data``).
+    sample_time : float
+        ``T_s``, s.
+    stiffness, damping : numpy.ndarray
+        ``K`` (N/m, N m/rad) and ``D`` (N s/m, N m s/rad) per axis ``x y z rx ry rz``.
+    mass : numpy.ndarray or None
+        ``M_d`` per axis (kg, kg m^2): the admittance's virtual mass, or the
+        impedance's target mass with ``force_feedback``.
+    axes_frame : AxesFrame
+        The axes ``K, D, M_d`` are diagonal in: world, or the tool's.
+    interface : Interface
+        What the hardware accepts (torque, or joint position and velocity).
+    velocity_estimate : VelocityEstimate
+        ``difference``: ``(q_k - q_k-1) / T_s``; ``measured``: ``v``.
+    filter_alpha : float
+        Wrench low-pass ``f_hat = a f_hat + (1 - a) f``, ``a = exp(-omega_c T_s)``; 0 = none.
+    nullspace_stiffness : float
+        ``k_ns`` (N m/rad), the Franka example's nullspace term; damping ``2 sqrt(k_ns)``.
+    posture : numpy.ndarray
+        ``q_ns``, the posture the nullspace term holds (rad).
+    coriolis : bool
+        Add ``C(q, v) v`` (the Franka example adds ``coriolis``).
+    force_feedback : bool
+        Impedance: shape the inertia to ``mass`` with the measured wrench.
+    servo : JointServoGains or None
+        The joint servo that tracks the admittance's joint reference.
+    """
+
+    arm: ArmModel
+    sample_time: float
+    stiffness: np.ndarray
+    damping: np.ndarray
+    mass: np.ndarray | None
+    axes_frame: AxesFrame
+    interface: Interface
+    velocity_estimate: VelocityEstimate
+    filter_alpha: float
+    nullspace_stiffness: float
+    posture: np.ndarray
+    coriolis: bool = False
+    force_feedback: bool = False
+    servo: JointServoGains | None = None
+    discretization: Discretization = Discretization.EXACT
+
+    architecture: Architecture = Architecture.IMPEDANCE
+
+    def __post_init__(self) -> None:
+        for name in ("stiffness", "damping"):
+            v = np.asarray(getattr(self, name), float)
+            if v.shape != (6,) or not np.all(np.isfinite(v)) or np.any(v < 0):
+                raise ParameterError(f"target.{name} = {v.tolist()!r}: needs 6 values >= 0")
+        if self.mass is not None:
+            m = np.asarray(self.mass, float)
+            if m.shape != (6,) or not np.all(m > 0) or not np.all(np.isfinite(m)):
+                raise ParameterError(f"target.mass = {m.tolist()!r}: needs 6 values > 0")
+        object.__setattr__(self, "_qp", q_pin_function(self.arm))
+
+    @property
+    def n(self) -> int:
+        return self.arm.n
+
+    # --- state layout: [q_prev (n), f_hat (6), law's own] ---------------------------------
+
+    @property
+    def law_states(self) -> int:
+        """Size of the law's own state after ``q_prev`` and ``f_hat``."""
+        return 0
+
+    @property
+    def state_size(self) -> int:
+        return self.n + 6 + self.law_states
+
+    @property
+    def command_size(self) -> int:
+        """``n`` torques (torque hardware) or ``2 n`` (``q_c, qdot_c``: position hardware)."""
+        return self.n if self.interface is Interface.TORQUE else 2 * self.n
+
+    def initial_state(self, q: np.ndarray, wrench: np.ndarray, data: Any) -> np.ndarray:
+        """At rest at ``q`` since before ``t = 0``, the sensor filter settled on ``wrench``."""
+        s = np.zeros(self.state_size)
+        s[: self.n] = q
+        s[self.n : self.n + 6] = wrench
+        return s
+
+    def rest_state_of(self, q: np.ndarray, wrench: np.ndarray) -> np.ndarray:
+        """The fixed point of the law's state at rest at ``q`` under a constant ``wrench``."""
+        s = np.zeros(self.state_size)
+        s[: self.n] = q
+        s[self.n : self.n + 6] = wrench
+        return s
+
+    @property
+    def rest_state(self) -> Any:
+        """:meth:`rest_state_of` where the law's state follows from ``q`` alone, else None."""
+        return self.rest_state_of if self.law_states == 0 else None
+
+    def idle_command(self, q: np.ndarray, data: Any) -> np.ndarray:
+        """What the hardware holds before the first command arrives (delay).
+
+        Torque hardware holds the arm against gravity (``g(q)``: at rest before
+        ``t = 0`` it needed exactly that); position hardware holds ``q`` at rest.
+        """
+        if self.interface is Interface.TORQUE:
+            return np.array(pin.computeGeneralizedGravity(self.arm.model, data, self._qp(q)))
+        return np.concatenate([q, np.zeros(self.n)])
+
+    def _sense(
+        self, state: np.ndarray, q: np.ndarray, v: np.ndarray, wrench: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Velocity estimate and filtered wrench (docs/conventions.md, timing steps 2-3)."""
+        n = self.n
+        if self.velocity_estimate is VelocityEstimate.DIFFERENCE:
+            v_hat = (q - state[:n]) / self.sample_time
+        else:
+            v_hat = v
+        a = self.filter_alpha
+        f_hat = a * state[n : n + 6] + (1.0 - a) * wrench if a > 0.0 else wrench
+        return v_hat, f_hat
+
+    def _kinematics(self, q: np.ndarray, data: Any) -> tuple[Pose, np.ndarray]:
+        """Tool pose and world-axes Jacobian ``J`` (6 x n) at ``q``."""
+        model, fid = self.arm.model, self.arm.frame_id
+        J = as_jacobian(
+            pin.computeFrameJacobian(model, data, self._qp(q), fid, pin.LOCAL_WORLD_ALIGNED)
+        )
+        oMf = data.oMf[fid]
+        return Pose(oMf.translation.copy(), oMf.rotation.copy()), J
+
+    def axes_rotation(self, pose: Pose) -> np.ndarray:
+        """``R_a``: world from the axes ``K, D`` are diagonal in (6 x 6 block rotation)."""
+        return np.eye(6) if self.axes_frame is AxesFrame.WORLD else _blockrot(pose.R)
+
+    @abstractmethod
+    def step(
+        self,
+        state: np.ndarray,
+        q: np.ndarray,
+        v: np.ndarray,
+        wrench: np.ndarray,
+        ref: CartesianReference,
+        data: Any,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """One sample: ``(command, next state)``."""
+
+    def along(self, state: np.ndarray, ref_offset: np.ndarray) -> np.ndarray:
+        """``(x_c, v_c)`` as world-axes 6-vectors (12); impedance: the reference ``ref_offset``."""
+        return np.asarray(ref_offset, float)
+
+    def _limit_torque(self, tau: np.ndarray) -> np.ndarray:
+        lim = self.arm.effort_limit
+        return np.clip(tau, -lim, lim)
+
+
+def _nullspace(J: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """``(I - J^T pinv(J^T)) w``: the part of joint torque ``w`` that moves no task force."""
+    n = J.shape[1]
+    if n <= 6:
+        # Full column rank: no nullspace. Rank-deficient: the pseudo-inverse's.
+        return w - J.T @ (np.linalg.pinv(J.T) @ w)
+    JJt = J @ J.T
+    try:
+        return w - J.T @ np.linalg.solve(JJt, J @ w)
+    except np.linalg.LinAlgError:
+        return w - J.T @ (np.linalg.pinv(J.T) @ w)
+
+
+def _pinv_apply(J: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """``J^+ x`` (minimum-norm least squares) for a 6 x n Jacobian."""
+    n = J.shape[1]
+    try:
+        if n >= 6:
+            return J.T @ np.linalg.solve(J @ J.T, x)
+        return np.linalg.solve(J.T @ J, J.T @ x)
+    except np.linalg.LinAlgError:
+        return np.linalg.pinv(J) @ x
+
+
+@dataclass(frozen=True, eq=False)
+class CartesianImpedance(CartesianLaw):
+    """Cartesian impedance on torque hardware (module docstring), Franka example style."""
+
+    architecture: Architecture = Architecture.IMPEDANCE
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.interface is not Interface.TORQUE:
+            raise ParameterError(
+                "impedance control commands joint torques, but arm.interface = "
+                f"'{self.interface.value}' accepts only position commands"
+            )
+        if self.force_feedback and self.mass is None:
+            raise ParameterError(
+                "control.force_feedback = true needs target.mass (the inertia to shape to)"
+            )
+
+    def step(
+        self,
+        state: np.ndarray,
+        q: np.ndarray,
+        v: np.ndarray,
+        wrench: np.ndarray,
+        ref: CartesianReference,
+        data: Any,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        n = self.n
+        v_hat, f_hat = self._sense(state, q, v, wrench)
+        pose, J = self._kinematics(q, data)
+        Ra = self.axes_rotation(pose)
+        e = Ra.T @ pose_error(pose, ref.pose)
+        xdot = Ra.T @ (J @ v_hat)
+        F = self.stiffness * -e + self.damping * (Ra.T @ ref.twist - xdot)
+        model, qp = self.arm.model, self._qp(q)
+        if self.force_feedback:
+            assert self.mass is not None
+            Minv = as_square(pin.computeMinverse(model, data, qp))
+            Minv = np.triu(Minv) + np.triu(Minv, 1).T
+            Ja = Ra.T @ J
+            Lam = np.linalg.pinv(Ja @ Minv @ Ja.T, rcond=1e-10, hermitian=True)
+            F = Lam @ (F / self.mass) + Lam @ (Ra.T @ ref.acceleration)
+            F = F + Lam @ ((Ra.T @ f_hat) / self.mass) - Ra.T @ f_hat
+        tau = J.T @ (Ra @ F)
+        k_ns = self.nullspace_stiffness
+        if k_ns > 0.0:
+            tau = tau + _nullspace(J, k_ns * (self.posture - q) - 2.0 * math.sqrt(k_ns) * v_hat)
+        tau = tau + pin.computeGeneralizedGravity(model, data, qp)
+        if self.force_feedback:
+            tau = tau + self.arm.damping * v_hat
+        if self.coriolis:
+            tau = tau + as_square(pin.computeCoriolisMatrix(model, data, qp, v_hat)) @ v_hat
+        nxt = state.copy()
+        nxt[:n] = q
+        nxt[n : n + 6] = f_hat
+        return self._limit_torque(tau), nxt
+
+
+@dataclass(frozen=True, eq=False)
+class CartesianAdmittance(CartesianLaw):
+    """Cartesian admittance (module docstring), ros2_controllers style, with a joint servo.
+
+    State after ``q_prev, f_hat``: the virtual offset ``x_c`` (6, axes of the
+    reference pose), its velocity ``v_c`` (6) and the joint reference ``q_c`` (n).
+    """
+
+    architecture: Architecture = Architecture.ADMITTANCE
+    #: Reference pose at the configuration (the axes of the virtual offset for ``tool``).
+    base: Pose | None = None
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.mass is None:
+            raise ParameterError("admittance control needs target.mass (the virtual mass)")
+        if self.servo is None:
+            raise ParameterError(
+                "admittance control needs [arm.joint_servo] stiffness and damping "
+                "(the joint servo that tracks its reference)"
+            )
+        if self.discretization is Discretization.TUSTIN:
+            raise ParameterError(
+                "control.admittance_discretization = 'tustin' is not available for arms "
+                "(allowed: 'exact', 'euler', 'semi-implicit-euler')"
+            )
+        if self.base is None:
+            raise ParameterError("admittance: the reference pose at the configuration is needed")
+        Phi, Gam = _virtual_maps(self)
+        object.__setattr__(self, "_Phi", Phi)
+        object.__setattr__(self, "_Gam", Gam)
+
+    @property
+    def law_states(self) -> int:
+        return 12 + self.n
+
+    def initial_state(self, q: np.ndarray, wrench: np.ndarray, data: Any) -> np.ndarray:
+        s = super().initial_state(q, wrench, data)
+        assert self.base is not None
+        pose, _ = self._kinematics(q, data)
+        Ra0 = self._axes0()
+        s[self.n + 6 : self.n + 12] = Ra0.T @ pose_error(pose, self.base)
+        s[self.n + 18 :] = q
+        return s
+
+    def _axes0(self) -> np.ndarray:
+        assert self.base is not None
+        return np.eye(6) if self.axes_frame is AxesFrame.WORLD else _blockrot(self.base.R)
+
+    def along(self, state: np.ndarray, ref_offset: np.ndarray) -> np.ndarray:
+        Ra0 = self._axes0()
+        n = self.n
+        return np.concatenate([Ra0 @ state[n + 6 : n + 12], Ra0 @ state[n + 12 : n + 18]])
+
+    def step(
+        self,
+        state: np.ndarray,
+        q: np.ndarray,
+        v: np.ndarray,
+        wrench: np.ndarray,
+        ref: CartesianReference,
+        data: Any,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        n = self.n
+        assert self.base is not None and self.servo is not None
+        v_hat, f_hat = self._sense(state, q, v, wrench)
+        Ra0 = self._axes0()
+        x_c, v_c = state[n + 6 : n + 12], state[n + 12 : n + 18]
+        q_c = state[n + 18 :]
+        # The 1-DOF virtual dynamics per axis, on ESTIMATES = (x_hat, v_hat, f_hat, x_d, v_d, a_d).
+        x_d = Ra0.T @ pose_error(ref.pose, self.base)
+        r = np.zeros((6, 6))
+        r[:, 2] = Ra0.T @ f_hat
+        r[:, 3] = x_d
+        r[:, 4] = Ra0.T @ ref.twist
+        r[:, 5] = Ra0.T @ ref.acceleration
+        z = np.stack([x_c, v_c], axis=-1)
+        Phi: np.ndarray = self._Phi  # type: ignore[attr-defined]
+        Gam: np.ndarray = self._Gam  # type: ignore[attr-defined]
+        z_next = np.einsum("aij,aj->ai", Phi, z) + np.einsum("aij,aj->ai", Gam, r)
+        x_c1, v_c1 = z_next[:, 0], z_next[:, 1]
+        # One Newton step of inverse kinematics to the virtual pose, from q_c.
+        target = offset_pose(self.base, Ra0 @ x_c1)
+        pose_c, J_c = self._kinematics(q_c, data)
+        q_c1 = q_c - _pinv_apply(J_c, pose_error(pose_c, target))
+        qd_c = _pinv_apply(J_c, Ra0 @ v_c1)
+        vlim = self.arm.velocity_limit
+        qd_c = np.clip(qd_c, -vlim, vlim)
+        nxt = state.copy()
+        nxt[:n] = q
+        nxt[n : n + 6] = f_hat
+        nxt[n + 6 : n + 12] = x_c1
+        nxt[n + 12 : n + 18] = v_c1
+        nxt[n + 18 :] = q_c1
+        if self.interface is Interface.POSITION:
+            return np.concatenate([q_c1, qd_c]), nxt
+        tau = self.servo.stiffness * (q_c1 - q) + self.servo.damping * (qd_c - v_hat)
+        tau = tau + pin.computeGeneralizedGravity(self.arm.model, data, self._qp(q))
+        return self._limit_torque(tau), nxt
+
+
+def _virtual_maps(law: CartesianLaw) -> tuple[np.ndarray, np.ndarray]:
+    """Per-axis ``(Phi, Gamma)`` of the 1-DOF virtual mass-spring-damper (6, 2, 2), (6, 2, 6)."""
+    from compliant.controllers.admittance import discretize_virtual, virtual_dynamics
+    from compliant.models.batch import ParameterBatch
+    from compliant.models.parameters import Control, Scenario
+
+    assert law.mass is not None
+    sc = Scenario(control=Control(sample_time=law.sample_time))
+    pb = ParameterBatch(
+        sc,
+        {
+            "target.mass": np.asarray(law.mass, float),
+            "target.damping": np.asarray(law.damping, float),
+            "target.stiffness": np.asarray(law.stiffness, float),
+        },
+    )
+    A, B = virtual_dynamics(pb)
+    return discretize_virtual(A, B, law.sample_time, law.discretization)
+
+
+# --- from an arm scenario ---------------------------------------------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class ArmSetup:
+    """An arm scenario made concrete for one architecture: law, contact, reference, start.
+
+    Attributes
+    ----------
+    law : CartesianLaw
+    contact : ArmContact
+        The environment along ``contact.axis`` (``n`` in world axes).
+    base : Pose
+        The tool pose at ``configuration`` (the reference pose at ``x_d = 0``).
+    direction : numpy.ndarray
+        ``n`` (6, world axes): the reference and the start move along it.
+    configuration : numpy.ndarray
+        ``arm.configuration`` (rad).
+    """
+
+    law: CartesianLaw
+    contact: ArmContact
+    base: Pose
+    direction: np.ndarray
+    configuration: np.ndarray
+
+    def reference(self, x_d: float, v_d: float = 0.0, a_d: float = 0.0) -> CartesianReference:
+        """The Cartesian reference at ``x_d`` along the axis (m or rad), with its rates."""
+        n = self.direction
+        return CartesianReference(offset_pose(self.base, x_d * n), v_d * n, a_d * n)
+
+
+def arm_setup(sc: Any, arch: Architecture | str) -> ArmSetup:
+    """The law and contact of arm scenario ``sc`` (an ``ArmScenario``) for ``arch``.
+
+    Damping given as ``target.damping_ratio`` is taken on the target mass of each
+    axis, or on the axis' apparent mass at ``configuration`` where ``target.mass``
+    is not given (as the per-axis reduction does).
+
+    Raises
+    ------
+    ParameterError
+        When the architecture cannot run on the scenario's hardware.
+    """
+    from compliant.models.arm_contact import ArmContact, axis_direction
+    from compliant.models.reduction import reduce_scenario
+
+    arch = Architecture(arch)
+    arm: ArmModel = sc.arm
+    q0 = np.asarray(sc.configuration, float)
+    data = arm.data()
+    pin.framesForwardKinematics(arm.model, data, arm.q_pin(q0))
+    oMf = data.oMf[arm.frame_id]
+    base = Pose(oMf.translation.copy(), oMf.rotation.copy())
+    n = axis_direction(sc.contact.axis, sc.contact.sign, sc.axes_frame, base.R)
+    red = reduce_scenario(sc, q0[None, :])
+    t = sc.target
+    mass = None if t.mass is None else np.array(t.mass, float)
+    damping = np.empty(6)
+    for a in range(6):
+        m_a = float(red.apparent_mass[0, a])
+        if t.damping is not None:
+            damping[a] = t.damping[a]
+        else:
+            m_used = m_a if mass is None else mass[a]
+            damping[a] = 2.0 * t.damping_ratio[a] * math.sqrt(m_used * t.stiffness[a])
+    cutoff = sc.force_sensor.cutoff_hz
+    T = sc.control.sample_time
+    servo = None
+    if sc.joint_servo is not None:
+        servo = JointServoGains(
+            np.asarray(sc.joint_servo.stiffness, float), np.asarray(sc.joint_servo.damping, float)
+        )
+    needs_sensor = arch is Architecture.ADMITTANCE or sc.control.force_feedback
+    if needs_sensor and not sc.force_sensor.present:
+        what = "admittance control" if arch is Architecture.ADMITTANCE else "inertia shaping"
+        raise ParameterError(f"{what} needs a measured wrench, but force_sensor.kind = 'none'")
+    common: dict[str, Any] = dict(
+        arm=arm,
+        sample_time=T,
+        stiffness=np.array(t.stiffness, float),
+        damping=damping,
+        mass=mass,
+        axes_frame=AxesFrame(sc.axes_frame),
+        interface=Interface(sc.interface),
+        velocity_estimate=sc.control.velocity_estimate,
+        filter_alpha=math.exp(-2.0 * math.pi * cutoff * T) if cutoff > 0 else 0.0,
+        nullspace_stiffness=float(sc.nullspace_stiffness),
+        posture=q0.copy(),
+        force_feedback=bool(sc.control.force_feedback),
+        servo=servo,
+        discretization=sc.control.admittance_discretization,
+    )
+    law: CartesianLaw
+    if arch is Architecture.IMPEDANCE:
+        law = CartesianImpedance(**common)
+    elif arch is Architecture.ADMITTANCE:
+        law = CartesianAdmittance(**common, base=base)
+    else:
+        raise ParameterError(
+            f"{arch.value} control is not available for a whole arm (impedance, admittance)"
+        )
+    env = sc.environment
+    contact = ArmContact(arm, n, base.p, base.R, env.position, env.stiffness, env.damping)
+    return ArmSetup(law, contact, base, n, q0)

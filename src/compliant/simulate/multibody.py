@@ -1,0 +1,615 @@
+"""The whole arm in the loop: MuJoCo integrates the multibody plant between samples.
+
+The MuJoCo model is built at run time from the arm's own URDF (visual and
+collision geometry dropped, the joints the arm model locks welded, no mesh
+file needed), with joint damping and armature set to Pinocchio's, and checked
+against Pinocchio at the start of every run: ``M(q)`` and ``g(q)`` must agree
+(to 1e-9 relative) or the run is refused. Between samples MuJoCo's RK4
+integrates with a step that resolves the fastest plant mode (``omega h <= 0.1``;
+at least one step per sample).
+
+The environment is the explicit unilateral spring-damper of
+:mod:`compliant.models.arm_contact`, applied to the tool frame as an actuator
+on a site transmission measured from a fixed reference site on the surface
+(its length is the penetration along ``n``, its velocity the rate): the force
+``gate * (-K_e d - D_e d')`` clipped to ``<= 0`` is exactly the scenario's
+``K_e`` (not MuJoCo's ``solref``). The gate is 1 while in contact; a sample in
+which the contact starts or ends is re-integrated in two parts, the switch
+located by bisection to ``T_s / 2**20``, as the 1-DOF kernel does.
+
+Commands are held over each sample (ZOH) and delayed by whole samples:
+torque hardware applies the law's joint torques through motors (a first-order
+torque loop as MuJoCo's exact filter dynamics when ``torque_loop.bandwidth_hz``
+is set); position hardware tracks ``(q_c, qdot_c)`` with its joint PD servo
+(continuous, MuJoCo actuators ``Kp (q_c - q) + Kv (qdot_c - v)`` clipped at
+the effort limits, :func:`compliant.controllers.cartesian.position_servo_torque`)
+and compensates gravity (MuJoCo's ``gravcomp``). Joint position limits and
+Coulomb friction are not simulated.
+"""
+
+from __future__ import annotations
+
+import math
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass
+from typing import Any
+
+import mujoco
+import numpy as np
+import pinocchio as pin
+
+from compliant.controllers.cartesian import ArmSetup, arm_setup, position_servo_torque
+from compliant.models.arm import ArmModel
+from compliant.models.arm_contact import as_jacobian, as_square, move_along
+from compliant.models.parameters import Architecture, Interface, ParameterError, Scenario
+from compliant.simulate.results import SETTLING_BAND, _not_decaying
+
+#: Relative agreement of MuJoCo's and Pinocchio's ``M(q)`` and ``g(q)`` a run needs.
+DYNAMICS_RTOL = 1e-9
+#: Largest ``omega h`` of MuJoCo's RK4 step on the fastest plant mode.
+OMEGA_H = 0.1
+#: A switch of the contact inside a sample is located to ``T_s / 2**LOCATE_BITS``.
+LOCATE_BITS = 20
+
+#: CSV columns along the contact axis (as the 1-DOF simulator's), then per joint.
+COLUMNS = ("t", "x", "v", "f_ext", "u", "x_c", "v_c", "contact")
+
+
+def _rot_z_to(n: np.ndarray) -> np.ndarray:
+    """A rotation matrix whose third column is the unit vector ``n``."""
+    z = n / np.linalg.norm(n)
+    helper = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    x = np.cross(helper, z)
+    x /= np.linalg.norm(x)
+    return np.column_stack([x, np.cross(z, x), z])
+
+
+def _quat(R: np.ndarray) -> np.ndarray:
+    out = np.zeros(4)
+    mujoco.mju_mat2Quat(out, np.ascontiguousarray(R).ravel())
+    return out
+
+
+def urdf_for_mujoco(arm: ArmModel) -> str:
+    """The arm's URDF without geometry, the joints the arm model locks welded (XML text)."""
+    try:
+        root = ET.parse(arm.source).getroot()
+    except (OSError, ET.ParseError) as err:
+        raise ParameterError(f"arm.urdf = {str(arm.source)!r}: cannot read ({err})") from None
+    for link in root.iter("link"):
+        for tag in ("visual", "collision"):
+            for el in link.findall(tag):
+                link.remove(el)
+    moving = set(arm.joint_names)
+    for j in root.iter("joint"):
+        if j.get("type") != "fixed" and j.get("name") not in moving:
+            # The arm model locks these at their neutral value, 0 for a revolute or
+            # prismatic joint: welded at the joint's origin.
+            j.set("type", "fixed")
+            for tag in ("limit", "mimic", "dynamics", "axis"):
+                for el in j.findall(tag):
+                    j.remove(el)
+    for old in root.findall("mujoco"):
+        root.remove(old)
+    mj = ET.SubElement(root, "mujoco")
+    ET.SubElement(mj, "compiler", {"fusestatic": "false", "discardvisual": "true"})
+    return ET.tostring(root, encoding="unicode")
+
+
+@dataclass(frozen=True, eq=False)
+class MujocoArm:
+    """The compiled MuJoCo model and the indices the loop needs."""
+
+    model: Any
+    env_actuator: int
+    joint_actuators: np.ndarray
+    qpos: np.ndarray  # MuJoCo qpos address per arm joint
+    dof: np.ndarray  # MuJoCo dof address per arm joint
+    substeps: int
+
+
+def build_mujoco(
+    setup: ArmSetup, sample_time: float, substeps: int, torque_bandwidth_hz: float = 0.0
+) -> MujocoArm:
+    """Compile the MuJoCo model of ``setup``'s arm, contact and hardware."""
+    law, contact, arm = setup.law, setup.contact, setup.law.arm
+    try:
+        spec = mujoco.MjSpec.from_string(urdf_for_mujoco(arm))
+        first = spec.compile()
+    except ValueError as err:
+        first_line = str(err).strip().splitlines()[0] if str(err).strip() else "error"
+        raise ParameterError(
+            f"arm.urdf = {str(arm.source)!r}: MuJoCo cannot build it ({first_line})"
+        ) from None
+    for name in arm.joint_names:
+        if mujoco.mj_name2id(first, mujoco.mjtObj.mjOBJ_JOINT, name) < 0:
+            raise ParameterError(f"arm: MuJoCo finds no joint {name!r} in {arm.source.name}")
+    frame = arm.model.frames[arm.frame_id]
+    jname = arm.model.names[frame.parentJoint]
+    body_name = first.body(first.jnt_bodyid[first.joint(jname).id]).name
+    body = spec.body(body_name)
+    data = arm.data()
+    pin.framesForwardKinematics(arm.model, data, arm.q_pin(setup.configuration))
+    R_joint = data.oMi[frame.parentJoint].rotation
+    n = contact.direction
+    rotational = contact.rotational
+    R_wa = _rot_z_to(n[3:] if rotational else n[:3])
+    pl = frame.placement
+    body.add_site(name="compliant_tool", pos=pl.translation, quat=_quat(pl.rotation))
+    body.add_site(name="compliant_env", pos=pl.translation, quat=_quat(R_joint.T @ R_wa))
+    surface = setup.base.p + (0.0 if rotational else contact.position) * n[:3]
+    spec.worldbody.add_site(name="compliant_surface", pos=surface, quat=_quat(R_wa))
+    env = spec.add_actuator(name="compliant_environment")
+    env.trntype = mujoco.mjtTrn.mjTRN_SITE
+    env.target = "compliant_env"
+    env.refsite = "compliant_surface"
+    env.gear = [0, 0, 0, 0, 0, 1] if rotational else [0, 0, 1, 0, 0, 0]
+    env.gaintype = mujoco.mjtGain.mjGAIN_AFFINE
+    env.gainprm[:3] = [0.0, -contact.stiffness, -contact.damping]
+    env.biastype = mujoco.mjtBias.mjBIAS_NONE
+    env.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
+    env.forcerange = [-1e30, 0.0]
+    env.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE
+    torque = law.interface is Interface.TORQUE
+    for i, name in enumerate(arm.joint_names):
+        a = spec.add_actuator(name=f"compliant_{name}")
+        a.trntype = mujoco.mjtTrn.mjTRN_JOINT
+        a.target = name
+        a.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE
+        if torque:
+            a.gaintype = mujoco.mjtGain.mjGAIN_FIXED
+            a.gainprm[0] = 1.0
+            if torque_bandwidth_hz > 0.0:
+                a.dyntype = mujoco.mjtDyn.mjDYN_FILTEREXACT
+                a.dynprm[0] = 1.0 / (2.0 * math.pi * torque_bandwidth_hz)
+        else:
+            assert law.servo is not None
+            kp, kv = float(law.servo.stiffness[i]), float(law.servo.damping[i])
+            a.gaintype = mujoco.mjtGain.mjGAIN_FIXED
+            a.gainprm[0] = kp
+            a.biastype = mujoco.mjtBias.mjBIAS_AFFINE
+            a.biasprm[:3] = [0.0, -kp, -kv]
+            lim = float(arm.effort_limit[i])
+            if math.isfinite(lim):
+                a.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
+                a.forcerange = [-lim, lim]
+    if not torque:
+        for b in spec.bodies:
+            if b.name != "world":
+                b.gravcomp = 1.0
+    m = spec.compile()
+    m.opt.timestep = sample_time / substeps
+    m.opt.integrator = mujoco.mjtIntegrator.mjINT_RK4
+    m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT) | int(
+        mujoco.mjtDisableBit.mjDSBL_CONSTRAINT
+    )
+    m.opt.gravity[:] = np.asarray(arm.model.gravity.linear)
+    jid = np.array([m.joint(nm).id for nm in arm.joint_names])
+    dof = m.jnt_dofadr[jid]
+    m.dof_damping[dof] = arm.damping
+    m.dof_armature[dof] = np.asarray(arm.model.armature)
+    m.dof_frictionloss[dof] = 0.0
+    acts = np.array([m.actuator(f"compliant_{nm}").id for nm in arm.joint_names])
+    return MujocoArm(
+        m, m.actuator("compliant_environment").id, acts, m.jnt_qposadr[jid], dof, substeps
+    )
+
+
+def check_dynamics(arm: ArmModel, mj: MujocoArm, q: np.ndarray) -> None:
+    """Refuse unless MuJoCo's and Pinocchio's ``M(q)`` and ``g(q)`` agree at ``q``."""
+    m = mj.model
+    d = mujoco.MjData(m)
+    d.qpos[mj.qpos] = q
+    mujoco.mj_forward(m, d)
+    full = np.zeros((m.nv, m.nv))
+    mujoco.mj_fullM(m, d, full)
+    M_mj = full[np.ix_(mj.dof, mj.dof)]
+    pdata = arm.data()
+    qp = arm.q_pin(q)
+    M_pin = as_square(pin.crba(arm.model, pdata, qp))
+    M_pin = np.triu(M_pin) + np.triu(M_pin, 1).T
+    g_pin = np.asarray(pin.computeGeneralizedGravity(arm.model, pdata, qp))
+    g_mj = d.qfrc_bias[mj.dof] - d.qfrc_gravcomp[mj.dof]
+    eM = float(np.max(np.abs(M_mj - M_pin)) / max(np.max(np.abs(M_pin)), 1e-300))
+    eg = float(np.max(np.abs(g_mj - g_pin)) / max(np.max(np.abs(g_pin)), 1.0))
+    if eM > DYNAMICS_RTOL or eg > DYNAMICS_RTOL:
+        raise ParameterError(
+            f"arm: MuJoCo's model of {arm.source.name} disagrees with Pinocchio's "
+            f"(M(q) by {eM:.2g}, g(q) by {eg:.2g} relative; allowed {DYNAMICS_RTOL:g}): "
+            "the URDF has something one of them reads differently"
+        )
+
+
+def substeps_for(setup: ArmSetup, q: np.ndarray, sample_time: float) -> int:
+    """RK4 steps per sample so that ``omega h <= OMEGA_H`` on the fastest plant mode.
+
+    The plant's continuous stiffness and damping are the contact's (along
+    ``n``), the joint damping and, on position hardware, the joint servo's;
+    its fastest rates are the eigenvalues of ``M^-1 K`` (squared frequency)
+    and ``M^-1 D`` (rate).
+    """
+    law, contact, arm = setup.law, setup.contact, setup.law.arm
+    data = arm.data()
+    qp = arm.q_pin(q)
+    M = as_square(pin.crba(arm.model, data, qp))
+    M = np.triu(M) + np.triu(M, 1).T
+    J = as_jacobian(
+        pin.computeFrameJacobian(arm.model, data, qp, arm.frame_id, pin.LOCAL_WORLD_ALIGNED)
+    )
+    Jn = contact.direction @ J
+    K = contact.stiffness * np.outer(Jn, Jn)
+    D = contact.damping * np.outer(Jn, Jn) + np.diag(arm.damping)
+    if law.interface is Interface.POSITION and law.servo is not None:
+        K = K + np.diag(law.servo.stiffness)
+        D = D + np.diag(law.servo.damping)
+    Minv = np.linalg.inv(M)
+    w2 = float(np.max(np.abs(np.linalg.eigvals(Minv @ K))))
+    rate = float(np.max(np.abs(np.linalg.eigvals(Minv @ D))))
+    fastest = max(math.sqrt(w2), rate)
+    return max(1, math.ceil(fastest * sample_time / OMEGA_H))
+
+
+@dataclass(frozen=True)
+class ArmSimulationResult:
+    """One multibody run (SI units, one row per sample).
+
+    Along the contact axis as the 1-DOF result: ``x`` (m or rad, from the
+    tool at ``configuration``), ``v``, ``f_ext`` (on the robot), ``u`` (the
+    actuator force along the axis, ``n . pinv(J^T) (tau - g)``), ``x_c, v_c``
+    (the admittance's virtual state along the axis; the reference for
+    impedance), ``contact``; per joint ``q``, ``qdot``, ``tau`` (the joint
+    torque the hardware applies over the sample).
+    """
+
+    architecture: Architecture
+    joint_names: tuple[str, ...]
+    t: np.ndarray
+    x: np.ndarray
+    v: np.ndarray
+    f_ext: np.ndarray
+    u: np.ndarray
+    x_c: np.ndarray
+    v_c: np.ndarray
+    contact: np.ndarray
+    q: np.ndarray
+    qdot: np.ndarray
+    tau: np.ndarray
+    stable: bool
+    diverged_at: float | None
+    divergence_reason: str | None
+    final_position: float | None
+    final_force: float | None
+    peak_force: float
+    overshoot: float | None
+    settling_time: float | None
+    contact_switches: int
+    substeps: int
+
+    @property
+    def columns(self) -> tuple[str, ...]:
+        """CSV header: :data:`COLUMNS`, then ``q_i``, ``qdot_i``, ``tau_i`` per joint (1-based)."""
+        n = len(self.joint_names)
+        per = [f"{k}_{i + 1}" for k in ("q", "qdot", "tau") for i in range(n)]
+        return COLUMNS + tuple(per)
+
+    def table(self) -> np.ndarray:
+        """One row per sample in the order of :attr:`columns`."""
+        along = np.column_stack([getattr(self, c) for c in COLUMNS])
+        return np.hstack([along, self.q, self.qdot, self.tau])
+
+    def summary(self) -> dict[str, Any]:
+        """JSON-ready summary: the keys of the 1-DOF ``simulate --json``."""
+        return {
+            "stable": self.stable,
+            "diverged_at": self.diverged_at,
+            "divergence_reason": self.divergence_reason,
+            "final": {"position": self.final_position, "force": self.final_force},
+            "peak_force": self.peak_force,
+            "overshoot": self.overshoot,
+            "settling_time": self.settling_time,
+            "contact_switches": self.contact_switches,
+        }
+
+
+def _stable(signals: list[np.ndarray], noisy: bool) -> bool:
+    """The 1-DOF verdict (:mod:`compliant.simulate.results`) on every signal at once."""
+    for s in signals:
+        n = len(s)
+        tail = s[n - max(n // 5, 2) :] if n >= 4 else s
+        h = len(tail) // 2
+        if h < 1:
+            continue
+        r1, r2 = np.ptp(tail[:h]), np.ptp(tail[h:])
+        if bool(_not_decaying(np.asarray(r1), np.asarray(r2), np.asarray(np.ptp(s)), noisy)):
+            return False
+    return True
+
+
+@dataclass(frozen=True, eq=False)
+class Start:
+    """Where a run starts: joint state and the law's state (default: at rest, settled)."""
+
+    q: np.ndarray
+    v: np.ndarray
+    law_state: np.ndarray | None = None
+
+
+def simulate_arm(
+    sc: Any,
+    arch: Architecture | str,
+    *,
+    start: Start | None = None,
+    duration: float | None = None,
+    substeps: int | None = None,
+    setup: ArmSetup | None = None,
+) -> ArmSimulationResult:
+    """Simulate arm scenario ``sc`` (an ``ArmScenario``) under ``arch`` in MuJoCo.
+
+    Parameters
+    ----------
+    start : Start, optional
+        Joint state (and law state) at ``t = 0``; default at rest at
+        ``simulation.initial_position`` along the axis, the law settled there.
+    duration : float, optional
+        s; default ``simulation.duration``.
+    substeps : int, optional
+        RK4 steps per sample; default :func:`substeps_for`.
+    setup : ArmSetup, optional
+        A prepared :func:`~compliant.controllers.cartesian.arm_setup` (reused in batches).
+    """
+    from compliant.simulate.engine import reference_samples
+
+    arch = Architecture(arch)
+    setup = arm_setup(sc, arch) if setup is None else setup
+    law, contact, arm = setup.law, setup.contact, setup.law.arm
+    T = sc.control.sample_time
+    dur = sc.simulation.duration if duration is None else duration
+    steps = int(round(dur / T)) + 1
+    pdata, ldata = arm.data(), arm.data()
+    if start is None:
+        q_start = setup.configuration
+        x0 = sc.simulation.initial_position
+        if x0 != 0.0:
+            q_start = move_along(arm, setup.configuration, x0 * setup.direction, pdata)
+        start = Start(q_start, np.zeros(arm.n))
+    q = np.array(start.q, float)
+    v = np.array(start.v, float)
+    N = substeps_for(setup, q, T) if substeps is None else int(substeps)
+    if N < 1:
+        raise ParameterError(f"substeps = {N}: must be >= 1")
+    tb = sc.torque_loop.bandwidth_hz if law.interface is Interface.TORQUE else 0.0
+    mj = build_mujoco(setup, T, N, tb)
+    check_dynamics(arm, mj, q)
+    m = mj.model
+    d = mujoco.MjData(m)
+    d.qpos[mj.qpos] = q
+    d.qvel[mj.dof] = v
+    ref = reference_samples(Scenario(reference=sc.reference), steps, T)
+    refs = [setup.reference(r[1], r[2], r[3]) for r in _unique_rows(ref)]
+    ref_index = _row_index(ref)
+    w, x, f = contact.wrench(q, v, pdata)
+    fs = sc.force_sensor
+    rng = np.random.default_rng(sc.simulation.seed)
+    bias = fs.bias * setup.direction
+    state = law.initial_state(q, w + bias, ldata) if start.law_state is None else start.law_state
+    idle = law.idle_command(q, ldata)
+    delay = sc.control.delay_steps
+    buffer = [idle.copy() for _ in range(delay)]
+    torque = law.interface is Interface.TORQUE
+    if torque and tb > 0.0:
+        d.act[:] = 0.0
+        d.act[mj.joint_actuators - (m.nu - m.na)] = idle
+    nq = arm.n
+    rec = np.full((steps, 8), np.nan)
+    Q = np.full((steps, nq), np.nan)
+    QD = np.full((steps, nq), np.nan)
+    TAU = np.full((steps, nq), np.nan)
+    JT = np.zeros((steps, nq, 6))
+    qadr = mj.qpos
+    servo = law.servo
+    servo_ratio = None if servo is None else servo.damping / servo.stiffness
+    x_e = contact.position
+    ctrl = d.ctrl
+    dof, acts, env_act = mj.dof, mj.joint_actuators, mj.env_actuator
+    x_start = x
+    limit = sc.simulation.divergence_limit
+    switches = 0
+    diverged: int | None = None
+    reason: str | None = None
+    n_dir = setup.direction
+    last = steps - 1
+    x, xdot, J = contact.kinematics(q, v, pdata)
+    for k in range(steps):
+        f = contact.force(x, xdot)
+        meas = f * n_dir + bias
+        if fs.noise_std > 0.0:
+            meas = meas + fs.noise_std * rng.standard_normal() * n_dir
+        cmd, state = law.step(state, q, v, meas, refs[ref_index[k]], ldata)
+        if delay:
+            buffer.append(cmd)
+            applied = buffer.pop(0)
+        else:
+            applied = cmd
+        xc = law.along(state, np.concatenate([ref[k, 1] * n_dir, ref[k, 2] * n_dir]))
+        touching = x > x_e
+        rec[k] = (k * T, x, xdot, f, 0.0, n_dir @ xc[:6], n_dir @ xc[6:], float(touching))
+        Q[k], QD[k], JT[k] = q, v, J.T
+        if torque:
+            TAU[k] = applied
+            ctrl[acts] = applied
+        else:
+            assert servo is not None
+            TAU[k] = position_servo_torque(servo, arm.effort_limit, q, v, applied)
+            ctrl[acts] = applied[:nq] + servo_ratio * applied[nq:]
+        if k == last:
+            break
+        saved = _save(d)
+        ctrl[env_act] = 1.0 if touching else 0.0
+        mujoco.mj_step(m, d, nstep=N)
+        q = d.qpos[qadr].copy()
+        v = d.qvel[dof].copy()
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
+            diverged, reason = k + 1, "the state stopped being finite"
+            break
+        x, xdot, J = contact.kinematics(q, v, pdata)
+        if (x > x_e) != touching:
+            _locate(
+                m,
+                d,
+                saved,
+                lambda: contact.coordinate(d.qpos[qadr], pdata) > x_e,
+                touching,
+                T,
+                N,
+                env_act,
+            )
+            switches += 1
+            q = d.qpos[qadr].copy()
+            v = d.qvel[dof].copy()
+            x, xdot, J = contact.kinematics(q, v, pdata)
+        if abs(x - x_start) > limit or np.max(np.abs(v)) > 1e4:
+            diverged = k + 1
+            reason = (
+                f"the tool left the divergence limit ({limit:g} from the start along the "
+                "contact axis)"
+                if abs(x - x_start) > limit
+                else "a joint velocity passed 1e4 rad/s"
+            )
+            break
+    end = steps if diverged is None else diverged
+    rec, Q, QD, TAU, JT = rec[:end], Q[:end], QD[:end], TAU[:end], JT[:end]
+    G = np.array([pin.computeGeneralizedGravity(arm.model, pdata, arm.q_pin(qk)) for qk in Q])
+    if not torque:
+        TAU = TAU + G  # the hardware's gravity compensation
+    # u: the actuator force along n that the joint torques (less gravity) produce.
+    rec[:, 4] = np.einsum("i,kij,kj->k", n_dir, np.linalg.pinv(JT, rcond=1e-10), TAU - G)
+    return _result(sc, arch, arm, rec, Q, QD, TAU, diverged, reason, switches, N)
+
+
+def _unique_rows(ref: np.ndarray) -> list[np.ndarray]:
+    _, idx = np.unique(ref[:, 1:], axis=0, return_index=True)
+    return [ref[i] for i in sorted(idx)]
+
+
+def _row_index(ref: np.ndarray) -> np.ndarray:
+    rows = ref[:, 1:]
+    _, first, inverse = np.unique(rows, axis=0, return_index=True, return_inverse=True)
+    order = np.argsort(first)
+    rank = np.empty_like(order)
+    rank[order] = np.arange(len(order))
+    return np.asarray(rank[inverse.ravel()])
+
+
+def _save(d: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    return d.qpos.copy(), d.qvel.copy(), d.act.copy(), float(d.time)
+
+
+def _restore(d: Any, saved: tuple[np.ndarray, np.ndarray, np.ndarray, float]) -> None:
+    d.qpos[:], d.qvel[:], d.act[:], d.time = saved
+
+
+def _integrate(m: Any, d: Any, duration: float, substeps: int, full: float) -> None:
+    """RK4 over ``duration`` in steps no longer than ``full / substeps``."""
+    if duration <= 0.0:
+        return
+    k = max(1, math.ceil(substeps * duration / full - 1e-9))
+    h = m.opt.timestep
+    m.opt.timestep = duration / k
+    mujoco.mj_step(m, d, nstep=k)
+    m.opt.timestep = h
+
+
+def _locate(
+    m: Any,
+    d: Any,
+    saved: tuple[np.ndarray, np.ndarray, np.ndarray, float],
+    inside: Any,
+    touching: bool,
+    T: float,
+    N: int,
+    env_act: int,
+) -> None:
+    """Re-integrate a sample in which the contact switched, in two parts.
+
+    Bisection on the time of the switch (the state at the end of ``[0, tau]``
+    with the sample's starting gate), then the rest of the sample with the
+    gate flipped.
+    """
+    lo, hi = 0.0, T
+    d.ctrl[env_act] = 1.0 if touching else 0.0
+    for _ in range(LOCATE_BITS):
+        mid = 0.5 * (lo + hi)
+        _restore(d, saved)
+        _integrate(m, d, mid, N, T)
+        if inside() == touching:
+            lo = mid
+        else:
+            hi = mid
+    _restore(d, saved)
+    _integrate(m, d, hi, N, T)
+    d.ctrl[env_act] = 0.0 if touching else 1.0
+    _integrate(m, d, T - hi, N, T)
+    d.time = saved[3] + T
+
+
+def _result(
+    sc: Any,
+    arch: Architecture,
+    arm: ArmModel,
+    rec: np.ndarray,
+    Q: np.ndarray,
+    QD: np.ndarray,
+    TAU: np.ndarray,
+    diverged: int | None,
+    reason: str | None,
+    switches: int,
+    substeps: int,
+) -> ArmSimulationResult:
+    T = sc.control.sample_time
+    t, x, v, f = rec[:, 0], rec[:, 1], rec[:, 2], rec[:, 3]
+    noisy = sc.force_sensor.noise_std > 0
+    stable = diverged is None and _stable([x, f, *Q.T], noisy)
+    final_x = final_f = overshoot = settling = None
+    t_div = None
+    if diverged is not None:
+        t_div = float(diverged * T)
+        reason = f"{reason} at t = {t_div:.4g} s: the closed loop is unstable"
+    else:
+        final_x, final_f = float(x[-1]), float(f[-1])
+        span = final_x - x[0]
+        if abs(span) > 1e-12:
+            direction = np.sign(span)
+            overshoot = float(max(0.0, np.max(direction * (x - final_x))) / abs(span))
+            if stable:
+                outside = np.nonzero(np.abs(x - final_x) > SETTLING_BAND * abs(span))[0]
+                settling = float(t[outside[-1] + 1]) if len(outside) else 0.0
+                if len(outside) and outside[-1] + 1 >= len(x):
+                    settling = None
+        else:
+            overshoot = 0.0
+            settling = 0.0 if stable else None
+    return ArmSimulationResult(
+        architecture=arch,
+        joint_names=arm.joint_names,
+        t=t,
+        x=x,
+        v=v,
+        f_ext=f,
+        u=rec[:, 4],
+        x_c=rec[:, 5],
+        v_c=rec[:, 6],
+        contact=rec[:, 7],
+        q=Q,
+        qdot=QD,
+        tau=TAU,
+        stable=bool(stable),
+        diverged_at=t_div,
+        divergence_reason=reason,
+        final_position=final_x,
+        final_force=final_f,
+        peak_force=float(np.max(np.abs(f))) if len(f) else 0.0,
+        overshoot=overshoot,
+        settling_time=settling,
+        contact_switches=switches,
+        substeps=substeps,
+    )

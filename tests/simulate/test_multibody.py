@@ -1,0 +1,132 @@
+"""MuJoCo runs of the whole arm against closed forms, the 1-DOF simulator and the linear analysis."""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+import pytest
+
+from compliant.models.parameters import Architecture, Interface, ParameterError, VelocityEstimate
+from compliant.models.reduction import axis_scenario, reduce_scenario
+from compliant.simulate.engine import simulate
+from compliant.simulate.multibody import (
+    Start,
+    build_mujoco,
+    check_dynamics,
+    simulate_arm,
+)
+from compliant.controllers.cartesian import arm_setup
+from tests.arm_cases import PANDA_READY, UR5_POSE, arm_scenario
+from tests.models.urdfs import one_joint
+
+
+@pytest.fixture
+def slider(tmp_path):
+    path = tmp_path / "slider.urdf"
+    path.write_text(one_joint("prismatic", mass=2.5, izz=0.015, damping=1.5, effort=400.0, velocity=5.0))
+    return path
+
+
+def _one_joint_scenario(path, arch, **kw):
+    base = dict(
+        model=None,
+        urdf=path,
+        q=(0.0,),
+        axis="x",
+        stiffness=(400.0,) * 3 + (5.0,) * 3,
+        damping=(30.0,) * 3 + (1.0,) * 3,
+        env=(5000.0, 8.0, 0.01),
+        reference=0.03,
+        delay=1,
+        velocity=VelocityEstimate.DIFFERENCE,
+        duration=0.6,
+    )
+    base.update(kw)
+    return arm_scenario(**base)
+
+
+@pytest.mark.parametrize(
+    "arch, extra",
+    [
+        (Architecture.IMPEDANCE, {}),
+        (
+            Architecture.ADMITTANCE,
+            dict(mass=(4.0,) * 6, interface=Interface.POSITION, servo=(2.0e4, 300.0)),
+        ),
+    ],
+)
+def test_one_joint_arm_equals_the_1dof_simulator(slider, arch, extra):
+    """A one-joint slider along x in MuJoCo equals the 1-DOF loop of its reduction to 1e-6 m.
+
+    The contact starts inside a sample (located by bisection in both), the
+    command is delayed one sample and the velocity is the backward difference.
+    """
+    sc = _one_joint_scenario(slider, arch, **extra)
+    one = axis_scenario(sc, reduce_scenario(sc), 0, 0)
+    assert not isinstance(one, str)
+    ref = simulate(one, arch)
+    arm = simulate_arm(sc, arch, substeps=20)
+    assert ref.contact_switches == arm.contact_switches >= 1
+    assert len(arm.x) == len(ref.x)
+    assert np.max(np.abs(arm.x - ref.x)) < 1e-6
+    assert abs(arm.final_force - ref.final_force) < 1e-3 * abs(ref.final_force)
+
+
+def test_steady_force_is_the_series_spring_closed_form():
+    """Panda pressing on a table (the contract's example): ``x = (K x_d + K_e x_e) / (K + K_e)``.
+
+    The Cartesian law's stiffness along the axis is the apparent stiffness: at
+    rest the task force balances the contact exactly (the nullspace term works
+    in the orthogonal complement of ``J^T``'s range), whatever the configuration.
+    """
+    K, (K_e, D_e, x_e), x_d = 500.0, (5000.0, 10.0, 0.02), 0.05
+    sc = arm_scenario(env=(K_e, D_e, x_e), reference=x_d, duration=3.0)
+    r = simulate_arm(sc, Architecture.IMPEDANCE)
+    x_ss = (K * x_d + K_e * x_e) / (K + K_e)
+    f_ss = -K_e * (x_ss - x_e)
+    assert r.final_force == pytest.approx(f_ss, rel=3e-5)
+    assert r.final_position == pytest.approx(x_ss, rel=1e-5)
+    assert r.contact_switches == 1
+    header = r.columns
+    assert header[:8] == ("t", "x", "v", "f_ext", "u", "x_c", "v_c", "contact")
+    assert header[8] == "q_1" and header[-1] == "tau_7"
+    assert r.table().shape == (len(r.t), 8 + 3 * 7)
+    # u: the actuator force along the axis balances the contact at rest.
+    assert r.u[-1] == pytest.approx(-f_ss, rel=1e-3)
+
+
+@pytest.mark.parametrize("model, q", [("panda", PANDA_READY), ("ur5", UR5_POSE)])
+def test_mujoco_and_pinocchio_agree(model, q):
+    """``M(q)`` and ``g(q)`` of the MuJoCo model built from the URDF equal Pinocchio's."""
+    sc = arm_scenario(model, q=q, stiffness=(500.0,) * 3 + (10.0,) * 3)
+    setup = arm_setup(sc, Architecture.IMPEDANCE)
+    mj = build_mujoco(setup, 1e-3, 1)
+    rng = np.random.default_rng(3)
+    arm = sc.arm
+    for _ in range(3):
+        check_dynamics(arm, mj, rng.uniform(arm.lower, arm.upper))
+    # A MuJoCo model that differs is refused with one line.
+    mj.model.body_mass[2] *= 1.01
+    with pytest.raises(ParameterError, match="disagrees with Pinocchio"):
+        check_dynamics(arm, mj, np.array(q))
+
+
+def test_environment_force_is_the_scenario_spring():
+    """The environment actuator applies exactly ``-K_e d - D_e d'`` along n at the tool."""
+    sc = arm_scenario(env=(5000.0, 10.0, 0.0), reference=0.0)
+    setup = arm_setup(sc, Architecture.IMPEDANCE)
+    mj = build_mujoco(setup, 1e-3, 1)
+    m, d = mj.model, mujoco.MjData(mj.model)
+    q = np.array(PANDA_READY) + 0.01
+    v = np.linspace(-0.1, 0.1, 7)
+    d.qpos[mj.qpos], d.qvel[mj.dof] = q, v
+    d.ctrl[mj.env_actuator] = 1.0
+    mujoco.mj_forward(m, d)
+    data = sc.arm.data()
+    x, xdot = setup.contact.state(q, v, data)
+    assert d.actuator_length[mj.env_actuator] == pytest.approx(x, abs=1e-12)
+    assert d.actuator_velocity[mj.env_actuator] == pytest.approx(xdot, abs=1e-12)
+    expected = setup.contact.joint_torque(q, v, data)
+    assert np.allclose(d.qfrc_actuator[mj.dof], expected, atol=1e-9)
