@@ -33,7 +33,7 @@ import pinocchio as pin
 
 from compliant.analysis.summary import STABILITY_RTOL, DominantMode, dominant_mode
 from compliant.controllers.cartesian import ArmSetup, arm_setup, position_servo_torque
-from compliant.models.arm_contact import as_jacobian, as_square, move_along
+from compliant.models.arm_contact import as_jacobian, move_along
 from compliant.models.parameters import Architecture, Interface, ParameterError
 from compliant.models.plant import zoh_discretize
 
@@ -353,7 +353,7 @@ def linearize(sc: Any, arch: Architecture | str, setup: ArmSetup | None = None) 
 
 
 def with_environment_stiffness(sc: Any, stiffness: float) -> Any:
-    """``sc`` with ``environment.stiffness = stiffness`` (its range moved along if it was nominal)."""
+    """``sc`` with ``environment.stiffness = stiffness`` (a nominal range moves along)."""
     env = sc.environment
     nominal = env.stiffness_range == (env.stiffness, env.stiffness)
     env = replace(
@@ -397,7 +397,11 @@ def largest_stable_stiffness(
     points: int = 19,
     rtol: float = 1e-3,
 ) -> StiffnessLimit:
-    """First edge of instability of the full loop over ``K_e`` in ``[low, high]`` (log grid, then bisection)."""
+    """First edge of instability of the full loop over ``K_e`` in ``[low, high]``.
+
+    A log grid of ``points``, then bisection to ``rtol`` between the last stable
+    and the first unstable point.
+    """
     arch = Architecture(arch)
 
     def stable(k: float) -> bool:

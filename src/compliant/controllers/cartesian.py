@@ -48,7 +48,7 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -56,10 +56,10 @@ import pinocchio as pin
 
 from compliant.models.arm import ArmModel, AxesFrame
 from compliant.models.arm_contact import (
-    as_jacobian,
-    as_square,
     ArmContact,
     Pose,
+    as_jacobian,
+    as_square,
     offset_pose,
     pose_error,
     q_pin_function,
@@ -167,6 +167,7 @@ class CartesianLaw(ABC):
     discretization: Discretization = Discretization.EXACT
 
     architecture: Architecture = Architecture.IMPEDANCE
+    _qp: Any = field(init=False, repr=False, default=None)
 
     def __post_init__(self) -> None:
         for name in ("stiffness", "damping"):
@@ -368,6 +369,8 @@ class CartesianAdmittance(CartesianLaw):
     architecture: Architecture = Architecture.ADMITTANCE
     #: Reference pose at the configuration (the axes of the virtual offset for ``tool``).
     base: Pose | None = None
+    _Phi: Any = field(init=False, repr=False, default=None)
+    _Gam: Any = field(init=False, repr=False, default=None)
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -434,8 +437,7 @@ class CartesianAdmittance(CartesianLaw):
         r[:, 4] = Ra0.T @ ref.twist
         r[:, 5] = Ra0.T @ ref.acceleration
         z = np.stack([x_c, v_c], axis=-1)
-        Phi: np.ndarray = self._Phi  # type: ignore[attr-defined]
-        Gam: np.ndarray = self._Gam  # type: ignore[attr-defined]
+        Phi, Gam = self._Phi, self._Gam
         z_next = np.einsum("aij,aj->ai", Phi, z) + np.einsum("aij,aj->ai", Gam, r)
         x_c1, v_c1 = z_next[:, 0], z_next[:, 1]
         # One Newton step of inverse kinematics to the virtual pose, from q_c.

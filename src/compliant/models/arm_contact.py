@@ -81,6 +81,8 @@ class ArmContact:
         object.__setattr__(self, "_qp", q_pin_function(self.arm))
 
     rotational: bool = field(init=False, default=False)
+    _n3: Any = field(init=False, repr=False, default=None)
+    _qp: Any = field(init=False, repr=False, default=None)
 
     def _along(self, oMf: Any) -> float:
         if self.rotational:
@@ -88,7 +90,7 @@ class ArmContact:
         return float(self._n3 @ (oMf.translation - self.origin_p))
 
     def coordinate(self, q: np.ndarray, data: Any) -> float:
-        """``x = n . e(q)``: the tool's position along the axis from ``configuration`` (m or rad)."""
+        """``x = n . e(q)``: the tool along the axis from ``configuration`` (m or rad)."""
         pin.framesForwardKinematics(self.arm.model, data, self._qp(q))
         return self._along(data.oMf[self.arm.frame_id])
 
@@ -152,7 +154,7 @@ def q_pin_function(arm: ArmModel) -> Any:
 
 
 def axis_direction(axis: int, sign: int, axes: AxesFrame, R0: np.ndarray) -> np.ndarray:
-    """``n`` in world axes for axis index ``axis`` (0..5) with ``sign``, frozen at ``R0`` for tool axes."""
+    """``n`` in world axes for axis ``axis`` (0..5) and ``sign``; tool axes frozen at ``R0``."""
     n = np.zeros(6)
     n[axis] = float(sign)
     if AxesFrame(axes) is AxesFrame.TOOL:
