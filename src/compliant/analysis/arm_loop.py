@@ -254,7 +254,10 @@ def equilibrium(sc: Any, setup: ArmSetup, contact_on: bool = True) -> Equilibriu
             r_new = residual(z_new)
             shrink += 1
         z, r = z_new, r_new
-    if float(np.max(np.abs(r))) > 1e-6:
+        if float(np.max(np.abs(step))) < 1e-14 * (1.0 + float(np.max(np.abs(z)))):
+            break  # converged to rounding (a stiff contact scales the residual up)
+    r_tol = 1e-6 * max(1.0, float(np.max(np.abs(_jacobian(residual, z)))) * 1e-12)
+    if float(np.max(np.abs(r))) > max(1e-6, r_tol):
         raise ParameterError(
             "the closed loop has no rest state near arm.configuration (the Newton "
             f"residual stays at {float(np.max(np.abs(r))):.3g}): no linearised loop"
@@ -423,3 +426,78 @@ def largest_stable_stiffness(
             return StiffnessLimit(lo, False, low, high)
         prev = float(k)
     return StiffnessLimit(high, True, low, high)
+
+
+@dataclass(frozen=True)
+class ReductionCheck:
+    """The per-axis reduction of the contact axis beside the full loop, and its error.
+
+    Attributes
+    ----------
+    full, reduced : float
+        Spectral radius per sample of the full loop and of the contact axis'
+        1-DOF loop (:func:`compliant.models.reduction.axis_scenario`).
+    full_limit, reduced_limit : StiffnessLimit
+        Largest stable ``K_e`` of each.
+    """
+
+    full: float
+    reduced: float
+    full_limit: StiffnessLimit
+    reduced_limit: StiffnessLimit
+
+    @property
+    def limit_error(self) -> float | None:
+        """``reduced / full - 1`` of the largest stable ``K_e`` (None where either has none)."""
+        a, b = self.reduced_limit.stiffness, self.full_limit.stiffness
+        if a is None or b is None:
+            return None
+        return a / b - 1.0
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "spectral_radius": {"full": self.full, "reduced": self.reduced},
+            "largest_stable_stiffness": {
+                "full": self.full_limit.stiffness,
+                "reduced": self.reduced_limit.stiffness,
+                "reduction_error": self.limit_error,
+            },
+        }
+
+
+def reduced_stiffness_limit(
+    one: Any, arch: Architecture | str, low: float = 1.0, high: float = 1e9
+) -> StiffnessLimit:
+    """Largest stable ``K_e`` of a 1-DOF scenario: the first edge of its stability limits."""
+    from compliant.analysis.limits import limits
+
+    lim = limits(one, arch, "environment.stiffness", low, high, passive=False, scan=65)
+    iv = lim.stable_intervals
+    if not iv or iv[0][0] > low * (1.0 + 1e-9):
+        return StiffnessLimit(None, False, low, high)
+    top = iv[0][1]
+    return StiffnessLimit(top, top >= high * (1.0 - 1e-9), low, high)
+
+
+def reduction_check(
+    sc: Any, arch: Architecture | str, low: float = 1.0, high: float = 1e9, points: int = 19
+) -> ReductionCheck:
+    """The contact axis' per-axis reduction against the full loop (module docstring)."""
+    from compliant.analysis.summary import analyze_architecture
+    from compliant.models.reduction import axis_scenario, reduce_scenario
+
+    arch = Architecture(arch)
+    one = axis_scenario(
+        sc, reduce_scenario(sc, np.asarray(sc.configuration)[None, :]), 0, sc.contact.axis
+    )
+    if isinstance(one, str):
+        raise ParameterError(f"contact.axis: no 1-DOF reduction ({one})")
+    reduced = analyze_architecture(one, arch).sampled
+    if reduced is None:
+        raise ParameterError(f"{arch.value}: the 1-DOF reduction has no sampled loop")
+    return ReductionCheck(
+        full=linearize(sc, arch).spectral_radius,
+        reduced=float(reduced.spectral_radius),
+        full_limit=largest_stable_stiffness(sc, arch, low, high, points),
+        reduced_limit=reduced_stiffness_limit(one, arch, low, high),
+    )

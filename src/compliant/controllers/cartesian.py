@@ -281,7 +281,11 @@ def _nullspace(J: np.ndarray, w: np.ndarray) -> np.ndarray:
     n = J.shape[1]
     if n <= 6:
         # Full column rank: no nullspace. Rank-deficient: the pseudo-inverse's.
-        return w - J.T @ (np.linalg.pinv(J.T) @ w)
+        try:
+            np.linalg.cholesky(J.T @ J)
+            return np.zeros(n)
+        except np.linalg.LinAlgError:
+            return w - J.T @ (np.linalg.pinv(J.T) @ w)
     JJt = J @ J.T
     try:
         return w - J.T @ np.linalg.solve(JJt, J @ w)

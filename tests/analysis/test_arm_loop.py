@@ -1,0 +1,205 @@
+"""The linearised full arm loop against closed forms, the 1-DOF analysis and MuJoCo runs."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from compliant.analysis.arm_loop import (
+    largest_stable_stiffness,
+    linearize,
+    reduction_check,
+    with_environment_stiffness,
+)
+from compliant.analysis.summary import analyze_architecture
+from compliant.models.parameters import Architecture, Interface, VelocityEstimate
+from compliant.models.reduction import axis_scenario, reduce_scenario
+from compliant.simulate.multibody import Start, simulate_arm
+from tests.arm_cases import PANDA_READY, UR5_POSE, arm_scenario, franka_damping
+from tests.models.urdfs import one_joint
+
+IMP, ADM = Architecture.IMPEDANCE, Architecture.ADMITTANCE
+
+
+@pytest.fixture
+def slider(tmp_path):
+    path = tmp_path / "slider.urdf"
+    path.write_text(
+        one_joint("prismatic", mass=2.5, izz=0.015, damping=1.5, effort=400.0, velocity=5.0)
+    )
+    return path
+
+
+def test_equilibrium_is_the_series_spring_closed_form():
+    """At rest ``x = (K x_d + K_e x_e) / (K + K_e)`` exactly (task force balances the contact)."""
+    sc = arm_scenario(env=(5000.0, 10.0, 0.02), reference=0.05)
+    eq = linearize(sc, IMP).equilibrium
+    x = (500.0 * 0.05 + 5000.0 * 0.02) / 5500.0
+    assert eq.in_contact
+    assert eq.position == pytest.approx(x, rel=1e-9)
+    assert eq.force == pytest.approx(-5000.0 * (x - 0.02), rel=1e-8)
+
+
+@pytest.mark.parametrize(
+    "arch, extra",
+    [
+        (IMP, {}),
+        (ADM, dict(mass=(4.0,) * 6, interface=Interface.POSITION, servo=(2.0e4, 300.0))),
+    ],
+)
+@pytest.mark.parametrize("K_e", [2.0e3, 1.0e6])
+def test_one_joint_full_loop_equals_its_reduction(slider, arch, extra, K_e):
+    """Every eigenvalue of the 1-DOF loop of a one-joint arm's reduction is one of the full loop's.
+
+    The full loop's other eigenvalues are 0 (states the slider's motion never
+    reaches) or, for admittance, the virtual dynamics of the five axes the
+    slider cannot move (driven by no force, decoupled).
+    """
+    sc = arm_scenario(
+        model=None,
+        urdf=slider,
+        q=(0.0,),
+        axis="x",
+        stiffness=(400.0,) * 3 + (5.0,) * 3,
+        damping=(30.0,) * 3 + (1.0,) * 3,
+        env=(K_e, 8.0, 0.01),
+        reference=0.03,
+        delay=1,
+        velocity=VelocityEstimate.DIFFERENCE,
+        **extra,
+    )
+    one = axis_scenario(sc, reduce_scenario(sc), 0, 0)
+    z1 = analyze_architecture(one, arch).sampled.eigenvalues
+    loop = linearize(sc, arch)
+    z = loop.eigenvalues
+    for p in z1[np.abs(z1) > 1e-9]:
+        assert np.min(np.abs(z - p)) < 1e-6 * max(1.0, abs(p))
+    extra_z = list(z)
+    for p in z1:
+        extra_z.pop(int(np.argmin(np.abs(np.array(extra_z) - p))))
+    others = np.array(extra_z)
+    if arch is IMP:
+        assert np.all(np.abs(others) < 1e-6)
+    else:
+        law = loop_law(sc, arch)
+        virtual = np.concatenate([np.linalg.eigvals(law._Phi[a]) for a in range(1, 6)])
+        for p in others[np.abs(others) > 1e-6]:
+            assert np.min(np.abs(virtual - p)) < 1e-6
+    assert loop.stable == (max(np.abs(z1)) < 1.0)
+
+
+def loop_law(sc, arch):
+    from compliant.controllers.cartesian import arm_setup
+
+    return arm_setup(sc, arch).law
+
+
+def _push(loop, amplitude=1e-6, fast=True):
+    """A start on the (fastest-growing, or dominant) mode's eigenvector, ``amplitude`` in q/v."""
+    ev, V = np.linalg.eig(loop.matrix)
+    n = loop.equilibrium.q.size
+    moves = np.linalg.norm(V[: 2 * n], axis=0) > 1e-6 * np.linalg.norm(V, axis=0)
+    pick = np.abs(ev) * moves * (np.abs(np.angle(ev)) > 0.5 if fast else 1.0)
+    k = int(np.argmax(pick))
+    x = np.real(V[:, k] if abs(ev[k].imag) < 1e-12 else V[:, k] * np.exp(0.3j))
+    eq = loop.equilibrium
+    x = x / np.max(np.abs(x[: 2 * n])) * amplitude
+    ns = eq.law_state.size
+    return Start(eq.q + x[:n], x[n : 2 * n], eq.law_state + x[2 * n : 2 * n + ns]), abs(ev[k])
+
+
+def _follow(sc, loop, start):
+    """MuJoCo's joint velocities from ``start`` and the linearised loop's, sample by sample."""
+    r = simulate_arm(sc, IMP, start=start)
+    n = start.q.size
+    eq = loop.equilibrium
+    X = np.concatenate([start.q - eq.q, start.v, start.law_state - eq.law_state])
+    lin = np.empty_like(r.qdot)
+    for k in range(len(r.t)):
+        lin[k] = X[n : 2 * n]
+        X = loop.matrix @ X
+    return r.qdot, lin
+
+
+def _growth(sc, loop, amplitude=1e-6, fast=True):
+    """MuJoCo from a push on a mode: its worst deviation from the linear map, and the mode's gain.
+
+    The deviation is ``max |qdot_mujoco - qdot_linear|`` over the run and the
+    joints, relative to the linear trajectory's largest ``|qdot|``; the gain is
+    ``|z|^N`` over the run's ``N`` samples (a pure mode's amplitude ratio).
+    """
+    start, rho = _push(loop, amplitude, fast)
+    mj, lin = _follow(sc, loop, start)
+    return float(np.max(np.abs(mj - lin)) / np.max(np.abs(lin))), rho ** (len(lin) - 1)
+
+
+@pytest.mark.parametrize(
+    "model, q",
+    [
+        ("panda", PANDA_READY),
+        ("panda", (0.3, -0.3, 0.2, -2.0, 0.1, 1.8, 0.5)),
+        ("ur5", UR5_POSE),
+        ("ur5", (0.4, -1.2, 1.3, -1.7, -1.5, 0.3)),
+    ],
+)
+def test_stiffness_boundary_holds_in_mujoco(model, q):
+    """Just inside the largest stable ``K_e`` a push on the boundary mode decays in MuJoCo; just
+    outside it grows, at the rate the linearised loop predicts."""
+    sc0 = arm_scenario(model, q=q, env=(5000.0, 10.0, 0.02), reference=0.05, duration=0.2)
+    lim = largest_stable_stiffness(sc0, IMP, low=1e6, high=1e9, points=19, rtol=0.02)
+    assert lim.stiffness is not None and not lim.unbounded
+    for factor, grows in ((0.75, False), (1.33, True)):
+        sc = with_environment_stiffness(sc0, lim.stiffness * factor)
+        loop = linearize(sc, IMP)
+        assert loop.stable is not grows
+        # Outside: the growing mode; inside: the fastest-decaying oscillation's slowest.
+        deviation, gain = _growth(sc, loop, fast=not grows)
+        # MuJoCo follows the linearised loop closer than the mode grows or decays over the run.
+        assert deviation < 0.02 and abs(gain - 1.0) > 2.0 * deviation
+        assert bool(gain > 1.0) == grows
+
+
+def test_panda_wrist_limit_cycles_at_50_and_settles_at_10():
+    """The Franka example's rotational gains at K = 50 N m/rad, D = 2 sqrt(K), 1 kHz: the wrist's
+    Nyquist mode grows in the linearised loop and in MuJoCo; at K = 10 both settle."""
+    out = {}
+    for K in (50.0, 10.0):
+        stiffness = (500.0,) * 3 + (K,) * 3
+        sc = arm_scenario(
+            stiffness=stiffness, damping=franka_damping(stiffness), duration=0.3, reference=0.05
+        )
+        loop = linearize(sc, IMP)
+        eq = loop.equilibrium
+        push = np.zeros(7)
+        push[6] = 1e-5  # rad/s at the wrist
+        mj, lin = _follow(sc, loop, Start(eq.q, push, eq.law_state))
+        mj, lin = mj[:60], lin[:60]  # while the motion is small (no torque limit reached)
+        deviation = float(np.max(np.abs(mj - lin)) / np.max(np.abs(lin)))
+        gain = float(np.max(np.abs(mj[-10:])) / np.max(np.abs(mj[:10])))
+        out[K] = (loop, deviation, gain, simulate_arm(sc, IMP))
+    unstable, dev50, gain50, run50 = out[50.0]
+    assert not unstable.stable and unstable.spectral_radius > 1.1
+    assert unstable.dominant.frequency == pytest.approx(math.pi / 1e-3, rel=0.05)  # Nyquist
+    assert np.argmax(unstable.dominant_joints) == 6  # the wrist joint
+    assert dev50 < 0.02 and gain50 > 1e3  # a push at the wrist grows 1000-fold in 50 ms ...
+    # ... and from rest at the start pose the wrist limit-cycles (held by the torque limits).
+    assert not run50.stable
+    assert np.ptp(run50.q[-50:, 6]) > 1e-3
+    stable, dev10, gain10, run10 = out[10.0]
+    assert stable.stable
+    assert dev10 < 0.02 and gain10 < 0.1
+    assert np.ptp(run10.q[-50:, 6]) < 1e-4
+
+
+def test_reduction_error_is_reported_for_the_panda():
+    """The contact axis' reduction misses the full loop's high-stiffness edge on the Panda: with
+    ``K_e`` pinning the tool, the constrained wrist's inertia is smaller than any free axis' and
+    its sampled damping goes unstable; the 1-DOF axis alone stays stable to 1e9 N/m."""
+    sc = arm_scenario(env=(5000.0, 10.0, 0.02), reference=0.05)
+    c = reduction_check(sc, IMP, low=1e6, high=1e9, points=4)
+    assert c.reduced_limit.unbounded
+    assert c.full_limit.stiffness is not None and c.full_limit.stiffness < 1e8
+    assert c.limit_error is not None and c.limit_error > 5.0
+    assert c.to_dict()["largest_stable_stiffness"]["reduction_error"] == c.limit_error
