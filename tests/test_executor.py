@@ -415,3 +415,48 @@ def test_each_chunk_draws_its_own_documented_noise_stream(tmp_path):
         seeded=True,
     )
     np.testing.assert_allclose(quiet["peak_force"][:4], quiet["peak_force"][4:], rtol=1e-7)
+
+
+def test_workspace_chunks_are_the_rows_of_the_whole_set(monkeypatch):
+    """Configurations are independent rows: any chunking gives the same map, bit for bit."""
+    from dataclasses import replace
+
+    from compliant.analysis import workspace as ws
+    from compliant.io.scenario import load_arm
+    from compliant.models.arm import random_configurations
+
+    sc = load_arm(EXAMPLES / "arm_panda_wrist.toml")
+    q = random_configurations(sc.arm, 24, seed=3)
+    q[5] = sc.configuration  # unstable about rz: a damping search in one chunk only
+    sc = replace(sc, configurations=q)
+    monkeypatch.setattr(ws, "CHUNK", 100)
+    whole = ws.workspace(sc, axes=("rz", "z"))
+    monkeypatch.setattr(ws, "CHUNK", 7)
+    seen: list[tuple[int, int]] = []
+    parts = ws.workspace(sc, axes=("rz", "z"), progress=lambda d, t: seen.append((d, t)))
+    assert seen == [(7, 24), (14, 24), (21, 24), (24, 24)]
+    assert [(m.axis, m.architecture) for m in parts.maps] == [
+        (m.axis, m.architecture) for m in whole.maps
+    ]
+    assert parts.reasons == whole.reasons
+    for a, b in zip(parts.maps, whole.maps, strict=True):
+        for f in ("valid", "stable", "radius", "stiffness_limit", "damping_for_stability"):
+            np.testing.assert_array_equal(getattr(a, f), getattr(b, f), strict=True)
+    assert not whole.maps[0].stable[5] and whole.maps[0].damping_for_stability[5] > 0
+    np.testing.assert_array_equal(parts.reduction.apparent_mass, whole.reduction.apparent_mass)
+    np.testing.assert_array_equal(parts.reduction.q, q)
+
+
+def test_workspace_through_the_scheduler_prints_and_plots_the_same(cluster, tmp_path):
+    # Two chunks (256 + 44 configurations).
+    path = edited(tmp_path, "arm_panda_wrist.toml", {"arm.configurations": "random:300"})
+    outs = {}
+    for where in ("local", cluster.address):
+        folder = tmp_path / where[:5]
+        code, text, err = run(
+            "workspace", str(path), "--axis", "rz", "--scheduler", where, "--plot", str(folder)
+        )
+        assert code == 0, err
+        outs[where] = (text.replace(str(folder), "OUT"), _files(folder))
+    assert outs["local"] == outs[cluster.address]
+    assert list(outs["local"][1]) == ["workspace.png"]

@@ -22,19 +22,24 @@ Per axis and architecture:
 * ``damping_for_stability``: where the loop is unstable, the smallest physical
   damping along the axis (N s/m, N m s/rad) from which it is stable (the same
   search on ``[1e-6, 1e6]``; ``inf`` if none); 0 where stable.
+
+The set is evaluated in chunks of :data:`CHUNK` configurations (each row is
+independent of the others), in this process or on a cluster
+(:mod:`compliant.executor`): the same chunks either way, so the same results.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from functools import partial
 from typing import Any
 
 import numpy as np
 
 from compliant.analysis.maps import loop_extremes
+from compliant.executor import Executor, InProcess
 from compliant.models.arm import AXES
 from compliant.models.batch import ParameterBatch
 from compliant.models.parameters import MAX_M, MIN_M, Architecture, Interface, Scenario
@@ -46,6 +51,8 @@ K_SCAN = np.logspace(0.0, 10.0, 31)
 D_SCAN = np.logspace(-6.0, 6.0, 13)
 #: Width of a located edge in log (about 1 % relative).
 RTOL = 0.01
+#: Configurations per chunk: about a second of one core's work (~4 ms a configuration).
+CHUNK = 256
 
 
 @dataclass(frozen=True)
@@ -219,7 +226,8 @@ def workspace(
     sc: ArmScenario,
     architectures: tuple[Architecture, ...] | None = None,
     axes: tuple[str, ...] = AXES,
-    progress: Callable[[str], None] | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    executor: Executor | None = None,
 ) -> WorkspaceMap:
     """Stability, the stiffness limit and the damping for stability of every axis over the set.
 
@@ -232,10 +240,81 @@ def workspace(
         Franka example's law), admittance on a position interface (ros2's).
     axes : tuple of str
         Axes to evaluate (of ``x y z rx ry rz``).
+    progress : callable, optional
+        ``progress(done, total)`` in configurations, after each chunk.
+    executor : Executor, optional
+        Where the chunks of :data:`CHUNK` configurations run (default this process).
     """
+    q = sc.configurations
+    k = q.shape[0]
+    parts = [q[s : s + CHUNK] for s in range(0, k, CHUNK)]
+    done = 0
+
+    def step(i: int) -> None:
+        nonlocal done
+        done += parts[i].shape[0]
+        if progress is not None:
+            progress(done, k)
+
+    results = (executor or InProcess()).map(
+        partial(_workspace_part, sc, architectures, axes), parts, step
+    )
+    return _merge(sc, axes, results)
+
+
+def _merge(
+    sc: ArmScenario,
+    axes: tuple[str, ...],
+    parts: list[tuple[Reduction, list[AxisMap], dict[str, str]]],
+) -> WorkspaceMap:
+    """One map from the chunks' (rows in order; a chunk without an axis' model: NaN rows)."""
+    reds = [r for r, _, _ in parts]
+    cat: dict[str, Any] = {
+        f.name: (
+            reds[0].locked
+            if f.name == "locked"
+            else None
+            if getattr(reds[0], f.name) is None
+            else np.concatenate([getattr(r, f.name) for r in reds])
+        )
+        for f in fields(Reduction)
+    }
+    red = Reduction(**cat)
+    keys: list[tuple[str, Architecture]] = []
+    for _, maps, _ in parts:
+        keys += [(m.axis, m.architecture) for m in maps if (m.axis, m.architecture) not in keys]
+    merged = []
+    order = list(Architecture)
+    for name, arch in sorted(keys, key=lambda t: (axes.index(t[0]), order.index(t[1]))):
+        cols: dict[str, list[np.ndarray]] = {
+            f: [] for f in ("valid", "stable", "radius", "stiffness_limit", "damping_for_stability")
+        }
+        for r, maps, _ in parts:
+            got = [m for m in maps if m.axis == name and m.architecture is arch]
+            n = r.q.shape[0]
+            for f, col in cols.items():
+                if got:
+                    col.append(getattr(got[0], f))
+                else:
+                    col.append(
+                        np.zeros(n, bool) if f in ("valid", "stable") else np.full(n, np.nan)
+                    )
+        merged.append(AxisMap(name, arch, *(np.concatenate(c) for c in cols.values())))
+    analysed = {m.axis for m in merged}
+    reasons = {name: why for name, why in parts[0][2].items() if name not in analysed}
+    return WorkspaceMap(sc, red, tuple(merged), reasons)
+
+
+def _workspace_part(
+    sc: ArmScenario,
+    architectures: tuple[Architecture, ...] | None,
+    axes: tuple[str, ...],
+    configurations: np.ndarray,
+) -> tuple[Reduction, list[AxisMap], dict[str, str]]:
+    """One chunk of configurations: the reduction, the axis maps, why an axis has none."""
     red = reduce(
         sc.arm,
-        sc.configurations,
+        configurations,
         sc.axes_frame,
         sc.contact.locked,
         sc.joint_servo,
@@ -260,8 +339,6 @@ def workspace(
         for arch in archs:
             if base.check_architecture(arch) is not None:
                 continue
-            if progress is not None:
-                progress(f"{name} {arch.value}")
             stable, radius = _stable(base, over, arch, in_contact)
             env_d = {"environment.damping": np.asarray(sc.environment.damping)}
             k_lim = _edge(
@@ -291,4 +368,4 @@ def workspace(
                     np.where(nan, np.nan, d_need),
                 )
             )
-    return WorkspaceMap(sc, red, tuple(maps), reasons)
+    return red, maps, reasons

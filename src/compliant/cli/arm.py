@@ -12,6 +12,7 @@ from rich.table import Table
 from compliant.cli.common import (
     FileArg,
     JsonOpt,
+    SchedulerOpt,
     UsageError,
     app,
     guarded,
@@ -19,6 +20,7 @@ from compliant.cli.common import (
     print_json,
     staged,
 )
+from compliant.executor import LOCAL, open_executor, parse_scheduler
 from compliant.models.parameters import ParameterError, Scenario
 
 if TYPE_CHECKING:
@@ -254,9 +256,10 @@ def workspace_command(
         Path | None,
         typer.Option("--plot", help="Folder for workspace.png (stiffness limits per axis)."),
     ] = None,
+    scheduler: SchedulerOpt = LOCAL,
 ) -> None:
     """Stability, stiffness limit and damping for stability of each axis over the configurations."""
-    from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
+    from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
     from compliant.analysis.arm import unit
     from compliant.analysis.workspace import workspace
@@ -277,18 +280,27 @@ def workspace_command(
                 f"--architecture {architecture!r}: must be one of impedance, admittance, both"
             )
         archs = choices[architecture]
+    where = parse_scheduler(scheduler)
     sc = load_arm(file)
-    with Progress(
-        SpinnerColumn(),
-        TextColumn("{task.description}"),
-        TimeElapsedColumn(),
-        console=err,
-        transient=True,
-        disable=not err.is_terminal,
-    ) as bar:
+    with (
+        open_executor(where) as ex,
+        Progress(
+            TextColumn("workspace"),
+            BarColumn(),
+            TextColumn("{task.completed}/{task.total} configurations"),
+            TimeRemainingColumn(),
+            console=err,
+            transient=True,
+            disable=not err.is_terminal,
+        ) as bar,
+    ):
         task = bar.add_task("workspace", total=None)
         wmap = workspace(
-            sc, archs, axes, progress=lambda s: bar.update(task, description=f"workspace: {s}")
+            sc,
+            archs,
+            axes,
+            progress=lambda done, total: bar.update(task, completed=done, total=total),
+            executor=ex,
         )
     if not wmap.maps:
         raise ParameterError(
