@@ -1,10 +1,18 @@
-"""Stability-map throughput: the vectorised map vs a per-point python-control loop.
+"""Stability-map throughput: the flag-only map vs dense eigenvalues vs python-control.
 
 The map: sampled admittance control (lesson scenario, torque hardware, software
 servo) in contact over ``environment.stiffness`` (1e2..1e7 N/m, log) x
-``control.sample_time`` (1e-4..1e-2 s, log), 1000 x 1000 points, spectral
-radius and stable flag at every point (:func:`compliant.analysis.maps.stability_map`,
-passivity off).
+``control.sample_time`` (1e-4..1e-2 s, log), 1000 x 1000 points
+(:func:`compliant.analysis.maps.stability_map`, passivity off), two ways:
+
+- the stable flag alone (``radius=False``): the delta-operator Routh test at
+  every point, eigenvalues only within ``FLAG_BAND`` of the boundary;
+- the dense eigenvalue route (``radius=True``): spectral radius and flag at
+  every point from the compiled QR iteration.
+
+Their flags must agree wherever the radius is further than ``FLAG_BAND`` from
+the boundary, and the radius wherever the flag-only map reports one (checked,
+same run).
 
 The obvious alternative, per point (on an evenly spread subsample, same run):
 the plant ``control.ss`` in contact, ``control.sample_system(..., "zoh")``, the
@@ -27,7 +35,7 @@ import numba
 import numpy as np
 
 from compliant._threads import single_threaded_blas
-from compliant.analysis.maps import make_axis, stability_map
+from compliant.analysis.maps import FLAG_BAND, RADIUS_TOL, make_axis, stability_map
 from compliant.controllers.base import architecture
 from compliant.io.scenario import load
 from compliant.models.batch import ParameterBatch
@@ -78,17 +86,34 @@ def main() -> None:
     x = make_axis(sc, "environment.stiffness", np.geomspace(1e2, 1e7, args.n), log=True)
     y = make_axis(sc, "control.sample_time", np.geomspace(1e-4, 1e-2, args.n), log=True)
     small = make_axis(sc, "environment.stiffness", np.geomspace(1e2, 1e7, 50), log=True)
-    stability_map(sc, "admittance", small, y, passive=False)  # compile / load caches
+    for radius in (True, False):  # compile / load caches
+        stability_map(sc, "admittance", small, y, passive=False, radius=radius)
     points = args.n * args.n
-    with single_threaded_blas():
+
+    def timed(radius: bool):
         walls, cpus = [], []
-        for _ in range(3):
-            t0, c0 = time.perf_counter(), time.process_time()
-            m = stability_map(sc, "admittance", x, y, passive=False)
-            walls.append(time.perf_counter() - t0)
-            cpus.append(time.process_time() - c0)
-    wall, cpu = min(walls), min(cpus)
+        with single_threaded_blas():
+            for _ in range(3):
+                t0, c0 = time.perf_counter(), time.process_time()
+                out = stability_map(sc, "admittance", x, y, passive=False, radius=radius)
+                walls.append(time.perf_counter() - t0)
+                cpus.append(time.process_time() - c0)
+        return out, min(walls), min(cpus)
+
+    fast, fwall, fcpu = timed(False)
+    m, wall, cpu = timed(True)
     rate = points / wall
+    frate = points / fwall
+    assert fast.spectral_radius is not None and m.spectral_radius is not None
+    clear = np.abs(m.spectral_radius - (1 - RADIUS_TOL)) > FLAG_BAND
+    flags_differ = int(np.sum(fast.stable[clear] != m.stable[clear]))
+    flags_differ_all = int(np.sum(fast.stable != m.stable))
+    shown = np.isfinite(fast.spectral_radius)
+    rdev = (
+        float(np.max(np.abs(fast.spectral_radius[shown] - m.spectral_radius[shown])))
+        if shown.any()
+        else 0.0
+    )
     rng = np.random.default_rng(0)
     pick = rng.choice(points, size=min(args.baseline, points), replace=False)
     iy, ix = np.unravel_index(pick, m.shape)
@@ -103,19 +128,38 @@ def main() -> None:
         f"sampled admittance stability map, {args.n} x {args.n} = {points:,} points "
         f"(environment.stiffness x control.sample_time), spectral radius + stable flag"
     )
-    print(
-        f"  compliant map:        {wall:.3f} s wall (best of 3) -> {rate:,.0f} points/s; "
-        f"{cpu / points * 1e6:.2f} us CPU per point over all threads "
-        f"(-> {numba.config.NUMBA_NUM_THREADS * points / cpu:,.0f} points/s on "
-        f"{numba.config.NUMBA_NUM_THREADS} idle cores)"
-    )
+    cores = numba.config.NUMBA_NUM_THREADS
+
+    def line(name: str, w: float, c: float) -> str:
+        return (
+            f"  {name:22s}{w:.3f} s wall (best of 3) -> {points / w:,.0f} points/s; "
+            f"{c / points * 1e6:.2f} us CPU per point over all threads "
+            f"(-> {cores * points / c:,.0f} points/s on {cores} idle cores)"
+        )
+
+    print(line("flag-only map:", fwall, fcpu))
+    print(line("dense eigenvalue map:", wall, cpu))
     print(
         f"  python-control loop:  {base:,.0f} points/s (ss, sample_system, feedback, poles; "
         f"{len(pick)} points)"
     )
-    print(f"  ratio:                {rate / base:,.0f} x")
-    print(f"  agreement:            max relative difference of the spectral radius {dev:.1e}")
+    print(
+        f"  ratios:               flag-only / dense {frate / rate:.2f} x, "
+        f"flag-only / python-control {frate / base:,.0f} x, dense / python-control "
+        f"{rate / base:,.0f} x"
+    )
+    print(
+        f"  agreement:            dense vs python-control: max relative difference of the "
+        f"spectral radius {dev:.1e}"
+    )
+    print(
+        f"                        flag-only vs dense: {flags_differ} flags differ further than "
+        f"{FLAG_BAND:g} from the boundary ({flags_differ_all} anywhere); radius reported at "
+        f"{int(shown.sum())} points (eigenvalues there), max difference {rdev:.1e}"
+    )
     print(f"  stable points:        {100 * m.stable.mean():.1f} %")
+    if flags_differ or rdev > 1e-12:
+        raise SystemExit("flag-only map disagrees with the dense eigenvalues")
 
 
 if __name__ == "__main__":

@@ -330,6 +330,203 @@ def _extremes_range(A, radius, abscissa, ok, start, stop):
         abscissa[b] = alpha if good else np.nan
 
 
+# ------------------------------------------------- stability without eigenvalues
+#
+# Whether every eigenvalue of a sampled loop's matrix ``A`` lies inside the
+# circle ``|z| < r`` needs no eigenvalues. In the delta operator
+# ``delta = (z - 1) / T`` (Middleton and Goodwin, *Digital Control and
+# Estimation: A Unified Approach*, 1990, ch. 2) the eigenvalues of
+# ``A_delta = (A - I) / T`` are those of ``A`` moved to where they cluster no
+# more: as ``T -> 0`` they tend to the continuous loop's, whereas the
+# coefficients of ``det(z I - A)`` then describe roots crowded at ``z = 1``
+# (perturbing them by rounding moves such roots by ``eps**(1/m)``). The
+# characteristic polynomial of ``A_delta`` comes from its Hessenberg form
+# (La Budde's recurrence, Wilkinson, *The Algebraic Eigenvalue Problem*, 1965,
+# sec. 6.57; Rehman and Ipsen, 2011); the circle ``|z| < r`` becomes a left
+# half-plane under the bilinear map ``s = 2 delta' / (2 + T delta')`` of the
+# radius-scaled ``delta' = (z / r - 1) / T`` (``s`` tends to ``delta`` as
+# ``T -> 0``), and there the Routh array counts the roots on the wrong side
+# (Routh 1877; the Schur-Cohn-Jury test of the circle, carried to the half
+# plane). Its cost is a Hessenberg reduction and ``O(n^2)`` more, against the
+# ``~10 n^3`` of the QR iteration.
+
+#: A Routh entry smaller than this many roundings of the products it came from
+#: counts as zero: the test is then inconclusive (the caller uses eigenvalues).
+_ROUTH_GUARD = 1e3
+
+
+@nb.njit(cache=True)
+def _delta_charpoly(A, T, work, P, c):
+    """Coefficients ``c[k]`` (of ``delta**k``) of ``det(delta I - (A - I) / T)``.
+
+    ``work`` is an ``(n + 1, n + 1)`` scratch, ``P`` an ``(n + 1, n + 1)`` one;
+    returns False where ``A`` has a non-finite entry.
+    """
+    n = A.shape[0]
+    for i in range(n):
+        for j in range(n):
+            v = A[i, j]
+            if not math.isfinite(v):
+                return False
+            work[i + 1, j + 1] = ((v - 1.0) if i == j else v) / T
+    _balance(work, n)
+    _hessenberg(work, n)
+    # La Budde: p_k = (x - h_kk) p_{k-1} - sum_{i<k} h_ik (h_{k,k-1} ... h_{i+1,i}) p_{i-1}.
+    for k in range(n + 1):
+        for j in range(n + 1):
+            P[k, j] = 0.0
+    P[0, 0] = 1.0
+    for k in range(1, n + 1):
+        h = work[k, k]
+        for j in range(k + 1):
+            up = P[k - 1, j - 1] if j >= 1 else 0.0
+            P[k, j] = up - h * P[k - 1, j]
+        beta = 1.0
+        for i in range(k - 1, 0, -1):
+            beta *= work[i + 1, i]
+            f = work[i, k] * beta
+            if f != 0.0:
+                for j in range(i):
+                    P[k, j] -= f * P[i - 1, j]
+    for j in range(n + 1):
+        c[j] = P[n, j]
+    return True
+
+
+@nb.njit(cache=True)
+def _inside(c, n, T, r, d, R, row0, row1):
+    """Whether every root ``z = 1 + T delta`` of ``sum c[k] delta**k`` has ``|z| < r``.
+
+    Returns 1 (all inside), 0 (one or more on or outside the circle) or -1
+    (inconclusive: a Routh entry lost in rounding, or a root at ``z = -r``).
+    ``d``, ``R`` have ``n + 1`` entries, ``row0``, ``row1`` ``n // 2 + 2``.
+    """
+    # delta = a + r delta' with a = (r - 1) / T: Taylor shift by a, then scale.
+    a = (r - 1.0) / T
+    for k in range(n + 1):
+        d[k] = c[k]
+    if a != 0.0:
+        for i in range(n):
+            for j in range(n - 1, i - 1, -1):
+                d[j] += a * d[j + 1]
+    sc = 1.0
+    for k in range(n + 1):
+        d[k] *= sc
+        sc *= r
+    # R(s) = (2 - T s)**n q(2 s / (2 - T s)), by R <- R (2 - T s) + d_k (2 s)**k.
+    for k in range(n + 1):
+        R[k] = 0.0
+    R[0] = d[0]
+    deg = 0
+    p2 = 1.0
+    for k in range(1, n + 1):
+        for j in range(deg + 1, 0, -1):
+            R[j] = 2.0 * R[j] - T * R[j - 1]
+        R[0] = 2.0 * R[0]
+        deg += 1
+        p2 *= 2.0
+        R[k] += d[k] * p2
+    lead = R[n]
+    if not math.isfinite(lead) or lead == 0.0:
+        return -1
+    sgn = 1.0 if lead > 0.0 else -1.0
+    # Routh array: rows 0 and 1 from the descending coefficients; every first
+    # entry must be positive. An entry below the rounding of the two products it
+    # is the difference of is undecided.
+    m = n // 2 + 1
+    for j in range(m + 1):
+        row0[j] = 0.0
+        row1[j] = 0.0
+    for j in range(m):
+        if n - 2 * j >= 0:
+            row0[j] = sgn * R[n - 2 * j]
+        if n - 1 - 2 * j >= 0:
+            row1[j] = sgn * R[n - 1 - 2 * j]
+    if n >= 1 and not row1[0] > 0.0:
+        return 0 if math.isfinite(row1[0]) else -1
+    for _ in range(n - 1):
+        p = row1[0]
+        f = row0[0] / p
+        first = row0[1] - f * row1[1]
+        bound = _ROUTH_GUARD * _EPS * (abs(row0[1]) + abs(f * row1[1]))
+        for j in range(m):
+            new = row0[j + 1] - f * row1[j + 1]
+            row0[j] = row1[j]
+            row1[j] = new
+        if not math.isfinite(first) or abs(first) <= bound:
+            return -1
+        if first < 0.0:
+            return 0
+    return 1
+
+
+@nb.njit(cache=True, inline="always")
+def _circle_flag(c, n, T, boundary, band, d, R, row0, row1):
+    """1: every ``|z| < boundary - band``; 0: one ``|z| >= boundary + band``; -1: neither known."""
+    lo = _inside(c, n, T, boundary - band, d, R, row0, row1)
+    if lo == 1:
+        return 1
+    hi = _inside(c, n, T, boundary + band, d, R, row0, row1)
+    if hi == 0 and lo == 0:
+        return 0
+    return -1
+
+
+@nb.njit(cache=True, nogil=True)
+def _circle_range(A, T, boundary, band, flag, start, stop):
+    """:func:`_circle_flag` of each matrix in ``[start, stop)`` (sample time ``T[b]``)."""
+    n = A.shape[1]
+    work = np.zeros((n + 1, n + 1))
+    P = np.zeros((n + 1, n + 1))
+    c = np.zeros(n + 1)
+    d = np.zeros(n + 1)
+    R = np.zeros(n + 1)
+    row0 = np.zeros(n // 2 + 2)
+    row1 = np.zeros(n // 2 + 2)
+    for b in range(start, stop):
+        if not _delta_charpoly(A[b], T[b], work, P, c):
+            flag[b] = -1
+        else:
+            flag[b] = _circle_flag(c, n, T[b], boundary, band, d, R, row0, row1)
+
+
+def circle_flags(
+    A: np.ndarray, sample_time: np.ndarray | float, boundary: float, band: float
+) -> np.ndarray:
+    """Whether each matrix's eigenvalues lie inside ``|z| < boundary``, without eigenvalues.
+
+    The delta-operator Routh test of the module's section "stability without
+    eigenvalues", run at the radii ``boundary - band`` and ``boundary + band``.
+
+    Parameters
+    ----------
+    A : array_like, shape ``S + (n, n)``
+        Real one-sample maps of sampled loops.
+    sample_time : float or array_like broadcastable to ``S``
+        ``T`` of the delta operator, s (> 0; any positive value gives the same
+        flag in exact arithmetic, the sample time gives well-scaled coefficients).
+    boundary : float
+        Radius of the circle (1 for plain stability).
+    band : float
+        Half-width of the band around the circle where no verdict is given
+        (``0 < band < boundary``).
+
+    Returns
+    -------
+    ndarray of int8, shape ``S``
+        1 where the spectral radius is below ``boundary - band``, 0 where it is
+        at least ``boundary + band``, -1 in the band or where the test could not
+        decide (non-finite entries, rounding): use eigenvalues there.
+    """
+    flat, batch = _stack(A)
+    N = flat.shape[0]
+    T = np.ascontiguousarray(np.broadcast_to(np.asarray(sample_time, float), batch).ravel())
+    flag = np.empty(N, np.int8)
+    if N:
+        run_split(N, lambda a, b: _circle_range(flat, T, boundary, band, flag, a, b))
+    return flag.reshape(batch)
+
+
 def _stack(A: np.ndarray) -> tuple[np.ndarray, tuple[int, ...]]:
     A = np.asarray(A, float)
     if A.ndim < 2 or A.shape[-1] != A.shape[-2]:

@@ -27,7 +27,14 @@ or not: grouped by ``value > 0``). Inside a group the per-point work is one
 compiled pass (:func:`loop_extremes`): the plant's exact ZOH for the points'
 own plant numbers, the controller's matrices only over the keys they depend
 on (broadcasting), the loop assembled as ``closed_loop`` assembles it, and
-its eigenvalues.
+its eigenvalues. A map that needs only the stable flag (``radius=False``)
+skips the eigenvalues wherever an eigenvalue-free test decides: the Routh
+array of the loop's characteristic polynomial in the delta operator
+``(z - 1) / T_s`` (:func:`compliant.analysis.fastlinalg.circle_flags`), asked
+whether every eigenvalue is inside ``1 - RADIUS_TOL -+ FLAG_BAND``; a point
+between the two circles, or one the test cannot decide in rounding, gets its
+eigenvalues as before, so the flag is that of the eigenvalues except within
+``FLAG_BAND`` of the boundary, where it is theirs exactly.
 
 Passive flags come from :func:`compliant.analysis.port.passive_flags` (the
 port of the robot alone, so they do not depend on the environment).
@@ -41,11 +48,10 @@ from dataclasses import dataclass, fields, is_dataclass
 from functools import partial
 from typing import Any
 
-import numba as nb
 import numpy as np
 
 from compliant._threads import single_threaded_blas
-from compliant.analysis.fastlinalg import _eig_one, extremes
+from compliant.analysis.loopkernel import _loop_extremes
 from compliant.analysis.loops import _measurement_map
 from compliant.controllers.base import architecture
 from compliant.executor import Executor, InProcess
@@ -63,6 +69,10 @@ from compliant.models.plant import (
 RADIUS_TOL = 1e-11
 #: Continuous loops: stable iff ``max Re lambda < -ABSCISSA_RTOL * max |lambda|``.
 ABSCISSA_RTOL = 1e-11
+#: Maps without the radius (``radius=False``): a point whose spectral radius per
+#: sample is within this of ``1 - RADIUS_TOL`` (or that the eigenvalue-free test
+#: cannot decide) gets its eigenvalues; the others only the flag.
+FLAG_BAND = 1e-9
 #: Most values one axis may have.
 MAX_COUNT = 100_000
 #: Grid points per compiled stability pass: about a second of one core's work
@@ -417,168 +427,6 @@ def _apply(evaluate: Callable[..., dict[str, np.ndarray]], args: tuple[Any, ...]
     return evaluate(*args)
 
 
-# ------------------------------------------------- compiled loop eigenvalues
-
-
-@nb.njit(cache=True)
-def _assemble_into(Acl, Phi, Gw, Mp, A, B, C, D, E, d, ED, Wp, Wq):
-    """``Acl`` of one phase, exactly as ``loops._assemble`` builds it."""
-    n_p = Phi.shape[0]
-    n_w = Gw.shape[1]
-    n_q = A.shape[0]
-    n_y = C.shape[0]
-    n = Acl.shape[0]
-    for i in range(n):
-        for j in range(n):
-            Acl[i, j] = 0.0
-    for i in range(n_w):
-        for j in range(6):
-            acc = 0.0
-            for k in range(n_y):
-                acc += E[i, k] * D[k, j]
-            ED[i, j] = acc
-        for j in range(n_p):
-            acc = 0.0
-            for k in range(6):
-                acc += ED[i, k] * Mp[k, j]
-            Wp[i, j] = acc
-        for j in range(n_q):
-            acc = 0.0
-            for k in range(n_y):
-                acc += E[i, k] * C[k, j]
-            Wq[i, j] = acc
-    for i in range(n_q):
-        for j in range(n_p):
-            acc = 0.0
-            for k in range(6):
-                acc += B[i, k] * Mp[k, j]
-            Acl[n_p + i, j] = acc
-        for j in range(n_q):
-            Acl[n_p + i, n_p + j] = A[i, j]
-    if d == 0:
-        for i in range(n_p):
-            for j in range(n_p):
-                acc = Phi[i, j]
-                for k in range(n_w):
-                    acc += Gw[i, k] * Wp[k, j]
-                Acl[i, j] = acc
-            for j in range(n_q):
-                acc = 0.0
-                for k in range(n_w):
-                    acc += Gw[i, k] * Wq[k, j]
-                Acl[i, n_p + j] = acc
-        return
-    r0 = n_p + n_q
-    for i in range(n_p):
-        for j in range(n_p):
-            Acl[i, j] = Phi[i, j]
-        for k in range(n_w):
-            Acl[i, r0 + (d - 1) * n_w + k] = Gw[i, k]
-    for i in range(n_w):
-        for j in range(n_p):
-            Acl[r0 + i, j] = Wp[i, j]
-        for j in range(n_q):
-            Acl[r0 + i, n_p + j] = Wq[i, j]
-    for s in range(1, d):
-        for k in range(n_w):
-            Acl[r0 + s * n_w + k, r0 + (s - 1) * n_w + k] = 1.0
-
-
-@nb.njit(cache=True, nogil=True)
-def _loop_extremes(
-    Phi,
-    Gw,
-    ip,
-    Mp,
-    im,
-    Ac,
-    Bc,
-    Cc,
-    Dc,
-    Ec,
-    ic,
-    d,
-    schedule,
-    periodic,
-    radius,
-    abscissa,
-    ok,
-    start,
-    stop,
-):
-    """Assemble each point's loop (or its monodromy) and take its spectral extremes."""
-    n_p = Phi.shape[1]
-    n_w = Gw.shape[2]
-    n_q = Ac.shape[2]
-    P = Ac.shape[1]
-    n = n_p + n_q + d * n_w
-    maps = np.zeros((P, n, n))
-    M = np.zeros((n, n))
-    tmp = np.zeros((n, n))
-    work = np.zeros((n + 1, n + 1))
-    wr = np.zeros(n + 1)
-    wi = np.zeros(n + 1)
-    ED = np.zeros((n_w, 6))
-    Wp = np.zeros((n_w, n_p))
-    Wq = np.zeros((n_w, n_q))
-    for b in range(start, stop):
-        p = ip[b]
-        m = im[b]
-        c = ic[b]
-        if not periodic:
-            _assemble_into(
-                M,
-                Phi[p],
-                Gw[p],
-                Mp[m],
-                Ac[c, 0],
-                Bc[c, 0],
-                Cc[c, 0],
-                Dc[c, 0],
-                Ec[c, 0],
-                d,
-                ED,
-                Wp,
-                Wq,
-            )
-        else:
-            for ph in range(P):
-                _assemble_into(
-                    maps[ph],
-                    Phi[p],
-                    Gw[p],
-                    Mp[m],
-                    Ac[c, ph],
-                    Bc[c, ph],
-                    Cc[c, ph],
-                    Dc[c, ph],
-                    Ec[c, ph],
-                    d,
-                    ED,
-                    Wp,
-                    Wq,
-                )
-            for i in range(n):
-                for j in range(n):
-                    M[i, j] = 1.0 if i == j else 0.0
-            for k in range(schedule.shape[0]):
-                F = maps[schedule[k]]
-                for i in range(n):
-                    for j in range(n):
-                        acc = 0.0
-                        for q in range(n):
-                            acc += F[i, q] * M[q, j]
-                        tmp[i, j] = acc
-                for i in range(n):
-                    for j in range(n):
-                        M[i, j] = tmp[i, j]
-        good = _eig_one(M, work, wr, wi)
-        ok[b] = good
-        rho, alpha = extremes(wr, wi, n)
-        radius[b] = rho if good else np.nan
-        abscissa[b] = alpha if good else np.nan
-
-
 def _flat_index(batch: tuple[int, ...], shape: tuple[int, ...]) -> np.ndarray:
     """For each point of ``shape``, the flat index of its entry in a ``batch``-shaped array."""
     size = int(np.prod(batch)) if batch else 1
@@ -608,12 +456,17 @@ class LoopExtremes:
     period : int
         Samples per map (1 unless periodic).
     sampled : bool
+    flag : ndarray of int8 or None
+        From ``loop_extremes(..., radius=False)``: 1 stable, 0 unstable by the
+        eigenvalue-free test (radius and abscissa NaN there), -1 where the
+        eigenvalues were computed instead. None when every point has them.
     """
 
     radius: np.ndarray
     abscissa: np.ndarray
     period: int
     sampled: bool
+    flag: np.ndarray | None = None
 
     @property
     def radius_per_sample(self) -> np.ndarray:
@@ -624,12 +477,21 @@ class LoopExtremes:
     def stable(self) -> np.ndarray:
         """The stability flag with the module's tolerances."""
         if self.sampled:
-            return self.radius_per_sample < 1.0 - RADIUS_TOL
-        return self.abscissa < -ABSCISSA_RTOL * self.radius
+            dense = self.radius_per_sample < 1.0 - RADIUS_TOL
+        else:
+            dense = self.abscissa < -ABSCISSA_RTOL * self.radius
+        if self.flag is None:
+            return dense
+        return np.where(self.flag >= 0, self.flag == 1, dense)
 
 
 def loop_extremes(
-    pb: ParameterBatch, arch: Architecture | str, *, sampled: bool = True, contact: bool = True
+    pb: ParameterBatch,
+    arch: Architecture | str,
+    *,
+    sampled: bool = True,
+    contact: bool = True,
+    radius: bool = True,
 ) -> LoopExtremes:
     """Spectral radius and abscissa of ``closed_loop(pb, arch).A`` for every variant.
 
@@ -650,6 +512,14 @@ def loop_extremes(
         Sampled loop at ``control.sample_time`` (True) or continuous (False).
     contact : bool
         Linear contact force in the loop (True) or free space.
+    radius : bool
+        Every point's spectral radius and abscissa (True), or, for a sampled
+        loop of one phase, the stable flag without eigenvalues where it is
+        clear (the delta-operator Routh test of
+        :func:`compliant.analysis.fastlinalg.circle_flags`) and the eigenvalues
+        only within :data:`FLAG_BAND` of the stability boundary (False; see
+        :attr:`LoopExtremes.flag`). Both give the same flag wherever the radius
+        is further than ``FLAG_BAND`` from ``1 - RADIUS_TOL``.
     """
     arch = Architecture(arch)
     ctrl = architecture(arch).controller(pb, sampled=sampled)
@@ -681,9 +551,16 @@ def loop_extremes(
     periodic = sampled and len(ctrl.phases) > 1
     schedule = np.asarray(ctrl.schedule if periodic else (0,), np.int64)
     N = int(np.prod(S)) if S else 1
-    radius = np.empty(N)
+    rho = np.empty(N)
     abscissa = np.empty(N)
+    flag = np.empty(N, np.int8)
     ok = np.empty(N, np.bool_)
+    fast = sampled and not periodic and not radius
+    T = (
+        np.ascontiguousarray(np.broadcast_to(pb.get("control.sample_time"), S).ravel())
+        if fast
+        else np.ones(1)
+    )
     args = (
         _flat(Phi, Sp),
         _flat(Gw, Sp),
@@ -699,15 +576,21 @@ def loop_extremes(
         ctrl.delay_steps if sampled else 0,
         schedule,
         periodic,
-        radius,
+        T,
+        1.0 - RADIUS_TOL,
+        FLAG_BAND if fast else 0.0,
+        rho,
         abscissa,
+        flag,
         ok,
     )
     run_split(N, lambda a, b: _loop_extremes(*args, a, b))
     if not ok.all():
-        _lapack_fallback(pb, arch, sampled, contact, S, ok, radius, abscissa)
+        _lapack_fallback(pb, arch, sampled, contact, S, ok, rho, abscissa)
     period = len(schedule) if periodic else 1
-    return LoopExtremes(radius.reshape(S), abscissa.reshape(S), period, sampled)
+    return LoopExtremes(
+        rho.reshape(S), abscissa.reshape(S), period, sampled, flag.reshape(S) if fast else None
+    )
 
 
 def _lapack_fallback(
@@ -751,7 +634,8 @@ class StabilityMap:
     passive : ndarray of bool or None
         Port passivity (None when not computed).
     spectral_radius : ndarray or None
-        Sampled: spectral radius per sample (dimensionless).
+        Sampled: spectral radius per sample (dimensionless); NaN where a map
+        made with ``radius=False`` decided the flag without eigenvalues.
     max_real_part : ndarray or None
         Continuous: largest real part of the closed-loop eigenvalues, 1/s.
     passivity_method : str or None
@@ -821,10 +705,14 @@ class SimulationMap:
 
 
 def stability_of(
-    pb: ParameterBatch, arch: Architecture | str, sampled: bool = True, contact: bool = True
+    pb: ParameterBatch,
+    arch: Architecture | str,
+    sampled: bool = True,
+    contact: bool = True,
+    radius: bool = True,
 ) -> dict[str, np.ndarray]:
-    """``stable`` and ``spectral_radius`` / ``max_real_part`` of one batch."""
-    ext = loop_extremes(pb, arch, sampled=sampled, contact=contact)
+    """``stable`` and ``spectral_radius`` / ``max_real_part`` of one batch (see loop_extremes)."""
+    ext = loop_extremes(pb, arch, sampled=sampled, contact=contact, radius=radius)
     val = ext.radius_per_sample if sampled else ext.abscissa
     return {"stable": ext.stable, "spectral_radius" if sampled else "max_real_part": val}
 
@@ -875,6 +763,7 @@ def stability_map(
     *,
     sampled: bool = True,
     passive: bool = True,
+    radius: bool = True,
     progress: Callable[[int, int], None] | None = None,
     executor: Executor | None = None,
 ) -> StabilityMap:
@@ -890,6 +779,11 @@ def stability_map(
         Sampled-data loop (spectral radius) or continuous (max real part).
     passive : bool
         Also compute the passive flags (the slower part of a map).
+    radius : bool
+        The spectral radius (sampled) or largest real part at every point
+        (True), or the stable flag only, with the radius where the point is
+        within :data:`FLAG_BAND` of the boundary and NaN elsewhere (False;
+        one-sample loops, see :func:`loop_extremes`).
     progress : callable, optional
         ``progress(done, total)`` in grid points, the passivity pass counted
         after the stability pass (``total`` is twice the grid then).
@@ -924,7 +818,7 @@ def stability_map(
             scenario,
             x,
             y,
-            partial(stability_of, arch=arch, sampled=sampled),
+            partial(stability_of, arch=arch, sampled=sampled, radius=radius),
             progress=prog(0),
             executor=executor,
         )
