@@ -20,12 +20,12 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
-import control
 import numpy as np
 from scipy.optimize import brentq
 
+from compliant._lazy import deferred
 from compliant.analysis import symbolic
 from compliant.analysis.loops import closed_loop
 from compliant.analysis.passivity import positive_real
@@ -52,6 +52,11 @@ from compliant.models.parameters import (
     TaskKind,
     TorqueLoop,
 )
+
+if TYPE_CHECKING:
+    import control
+else:
+    control = deferred("control")
 
 __all__ = [
     "Figure",

@@ -21,10 +21,11 @@ Everything is batched over the leading dimensions of the parameter batch.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
-import control
 import numpy as np
 
+from compliant._lazy import deferred
 from compliant.controllers.base import Controller, architecture
 from compliant.models.batch import ParameterBatch
 from compliant.models.parameters import Architecture, Interface
@@ -35,6 +36,11 @@ from compliant.models.plant import (
     plant_structure,
     zoh_discretize,
 )
+
+if TYPE_CHECKING:
+    import control
+else:
+    control = deferred("control")
 
 
 @dataclass(frozen=True)

@@ -24,10 +24,17 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
-import control
 import numpy as np
 from scipy.optimize import minimize_scalar
+
+from compliant._lazy import deferred
+
+if TYPE_CHECKING:
+    import control
+else:
+    control = deferred("control")
 
 __all__ = [
     "PassivityResult",

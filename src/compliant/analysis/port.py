@@ -26,10 +26,11 @@ grids, stacked solves), never on transfer-function coefficients.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
-import control
 import numpy as np
 
+from compliant._lazy import deferred
 from compliant.analysis.loops import port_model
 from compliant.analysis.passivity import (
     PassivityResult,
@@ -38,6 +39,11 @@ from compliant.analysis.passivity import (
 from compliant.controllers.base import architecture
 from compliant.models.batch import ParameterBatch
 from compliant.models.parameters import Architecture, Interface, VelocityEstimate
+
+if TYPE_CHECKING:
+    import control
+else:
+    control = deferred("control")
 
 EXACT_SAMPLED = "Colgate-Schenkel 1997 sampled-data criterion"
 APPROX_SAMPLED = (

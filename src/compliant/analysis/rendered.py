@@ -39,14 +39,20 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
-import control
 import numpy as np
 
+from compliant._lazy import deferred
 from compliant.analysis.loops import port_model
 from compliant.analysis.port import energy_port
 from compliant.models.batch import ParameterBatch
 from compliant.models.parameters import Architecture, Scenario
+
+if TYPE_CHECKING:
+    import control
+else:
+    control = deferred("control")
 
 __all__ = [
     "DEFAULT_TOLERANCE",

@@ -31,19 +31,24 @@ fastest growth); its natural frequency is ``|s|`` and its damping ratio
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import control
 import numpy as np
 
+from compliant._lazy import deferred
+from compliant.analysis.euler import euler_stability_limit
 from compliant.analysis.loops import closed_loop
 from compliant.analysis.port import PortPassivity, continuous_passivity, sampled_passivity
 from compliant.analysis.rendered import RenderedImpedance, rendered_impedance
 from compliant.analysis.steady import SteadyState, steady_state
-from compliant.analysis.symbolic import euler_stability_limit
 from compliant.controllers.base import architecture as law_of
 from compliant.models.batch import ParameterBatch
 from compliant.models.parameters import Architecture, Scenario
+
+if TYPE_CHECKING:
+    import control
+else:
+    control = deferred("control")
 
 __all__ = [
     "DominantMode",

@@ -40,12 +40,13 @@ limit of the virtual mass-spring-damper (:func:`euler_jury_conditions`,
 from __future__ import annotations
 
 import functools
-import math
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 import sympy
+
+from compliant.analysis.euler import euler_stability_limit
 
 __all__ = [
     "PARAMETER_NAMES",
@@ -910,38 +911,3 @@ def euler_stability_bound() -> sympy.Piecewise:
     h_r = min(real_roots, key=lambda r: r.subs(zr, 2))
     h_r = h_r.subs(zr, _zeta)
     return sympy.Piecewise((h_c, _zeta <= 1), (sympy.simplify(h_r), True))
-
-
-@functools.lru_cache(maxsize=1)
-def _euler_bound_fn():
-    return sympy.lambdify(_zeta, euler_stability_bound(), modules="math")
-
-
-def euler_stability_limit(zeta: float) -> float:
-    """Exact forward-Euler stability limit on ``omega_n T_s``.
-
-    Parameters
-    ----------
-    zeta : float
-        Damping ratio ``D_d / (2 sqrt(K_d M_d))``, ``>= 0``.
-
-    Returns
-    -------
-    float
-        ``2 zeta`` for ``zeta <= 1``; ``2 (zeta - sqrt(zeta^2 - 1))``
-        (equivalently ``2 / (zeta + sqrt(zeta^2 - 1))``) for ``zeta > 1``.
-        The explicit-Euler discretization is stable iff
-        ``0 < omega_n T_s <`` this value. ``0`` for ``zeta = 0``.
-
-    Raises
-    ------
-    ValueError
-        Negative or non-finite ``zeta``.
-    """
-    z = float(zeta)
-    if not math.isfinite(z) or z < 0:
-        raise ValueError("zeta must be finite and >= 0")
-    if z > 1.0:
-        # numerically stable form of 2 (zeta - sqrt(zeta^2 - 1))
-        return 2.0 / (z + math.sqrt(z * z - 1.0))
-    return float(_euler_bound_fn()(z))

@@ -24,13 +24,13 @@ from typing import Any
 
 import numpy as np
 
+from compliant.analysis.euler import euler_stability_limit
 from compliant.analysis.limits import limits
 from compliant.analysis.loops import noise_loop
 from compliant.analysis.port import PortPassivity, continuous_passivity, sampled_passivity
 from compliant.analysis.rendered import rendered_impedance
 from compliant.analysis.steady import steady_state
 from compliant.analysis.summary import range_stability
-from compliant.analysis.symbolic import euler_stability_limit
 from compliant.models.batch import ParameterBatch
 from compliant.models.parameters import (
     MAX_K,

@@ -9,9 +9,16 @@ gives the python-control object of one unbatched block.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
-import control
 import numpy as np
+
+from compliant._lazy import deferred
+
+if TYPE_CHECKING:
+    import control
+else:
+    control = deferred("control")
 
 #: What the sampled controller receives at every sample, in this order.
 #: ``f`` is the raw measured force (``f_ext`` + bias + noise), ``v`` the
