@@ -122,3 +122,25 @@ def test_workspace_cli(tmp_path):
     assert "K_e limit" in text and (tmp_path / "w" / "workspace.png").exists()
     code, _, err = run("workspace", str(path), "--architecture", "hybrid")
     assert code == 2 and "--architecture 'hybrid'" in err
+
+
+def test_arm_verdict_rules():
+    from compliant.cli.arm import arm_verdict
+
+    assert arm_verdict({"x": "impedance", "z": "impedance"}, "z")[0] == "impedance"
+    v, why = arm_verdict({"x": "admittance", "z": "impedance"}, "z")
+    assert v == "impedance" and "x: admittance" in why
+    v, why = arm_verdict({"x": "none", "z": "impedance"}, "z")
+    assert v == "none" and "x" in why
+
+
+def test_choose_and_tune_on_an_arm_axis(tmp_path):
+    path = edited(tmp_path, "arm_panda_surface.toml", {"arm.configurations": "random:2"})
+    d = run_json("choose", str(path), "--axis", "z")
+    assert list(d["axes"]) == ["z"]
+    assert d["arm"]["recommendation"] == d["axes"]["z"]["recommendation"]
+    t = run_json("tune", str(path), "--architecture", "impedance", "--axis", "z")
+    assert t["axes"]["z"]["architecture"] == "impedance"
+    assert t["arm"]["satisfied"] == t["axes"]["z"]["satisfied"]
+    code, _, err = run("tune", str(path), "--architecture", "impedance", "--out", "x.toml")
+    assert code == 2 and "--out writes a 1-DOF scenario" in err

@@ -369,3 +369,148 @@ def workspace_command(
         )
     if plot is not None:
         out.print(f"wrote workspace.png to {plot}", markup=False)
+
+
+def arm_verdict(recommendations: dict[str, str], contact_axis: str) -> tuple[str, str]:
+    """The arm's verdict from the axes' (``none`` if any axis has none) and why."""
+    recs = set(recommendations.values())
+    if "none" in recs:
+        bad = [a for a, r in recommendations.items() if r == "none"]
+        return "none", f"no architecture meets the requirements on {', '.join(bad)}"
+    if len(recs) == 1:
+        (r,) = recs
+        return r, f"{r} on every axis"
+    r = recommendations.get(contact_axis, sorted(recs)[0])
+    others = ", ".join(f"{a}: {v}" for a, v in recommendations.items() if v != r)
+    return r, f"{r} on the contact axis {contact_axis}; the axes differ ({others})"
+
+
+def choose_arm(sc: ArmScenario, axes: tuple[str, ...], zeta: float, as_json: bool) -> None:
+    """`choose` on an arm: each axis' verdict, and one for the arm with per-axis reasons."""
+    from compliant.choose.recommend import choose as run
+
+    res = run_axes(sc, axes, lambda one: run(one, zeta).to_dict())
+    recs = {a: d["recommendation"] for a, d in res.items() if not isinstance(d, str)}
+    contact = AXES[sc.contact.axis]
+    verdict, why = arm_verdict(recs, contact)
+    summary = arm_header(sc) | {"recommendation": verdict, "reason": why}
+    if as_json:
+        print_json(
+            {
+                "axes": {k: ({"reason": v} if isinstance(v, str) else v) for k, v in res.items()},
+                "arm": summary,
+            }
+        )
+        return
+    t = Table(title=f"{sc.name}: verdict per axis ({sc.contact.name} in contact)")
+    for c in ("axis", "recommendation", "first reason"):
+        t.add_column(c)
+    for a, d in res.items():
+        if isinstance(d, str):
+            t.add_row(a, "-", d)
+        else:
+            t.add_row(a, d["recommendation"], d["reasons"][0] if d["reasons"] else "")
+    out.print(t)
+    out.print(f"[bold]arm: {verdict}[/bold]")
+    out.print(why, markup=False)
+
+
+def export_arm(sc: ArmScenario, fmt: str, axis: str | None, out_file: Path | None) -> None:
+    """`export` on an arm: the 6-vectors of the controller's parameters.
+
+    ``ros2-admittance``: each selected axis tuned (admittance) as the 1-DOF
+    export does, gathered into one parameter set. ``franka-impedance``: the
+    scenario's translational and rotational stiffness, with the damping
+    ``2 sqrt(K)`` the controller applies and the damping ratio that gives on
+    each axis' apparent mass.
+    """
+    from compliant.choose.tune import tune
+    from compliant.io.arm_export import franka_impedance_arm, ros2_admittance_arm
+    from compliant.io.export import ExportError, to_yaml
+    from compliant.io.snippets import axis_gains
+    from compliant.models.parameters import Architecture
+    from compliant.models.reduction import axis_scenarios
+
+    axes = parse_axes(axis)
+    ones = axis_scenarios(sc)
+    usable = {a: ones[a] for a in axes if not isinstance(ones[a], str)}
+    if not usable:
+        raise ParameterError(f"{fmt}: no selected axis has a 1-DOF model here")
+    try:
+        if fmt == "ros2-admittance":
+            gains = {}
+            for a, one in usable.items():
+                assert isinstance(one, Scenario)
+                why = one.check_architecture(Architecture.ADMITTANCE)
+                if why is not None:
+                    raise ParameterError(f"{fmt}: axis {a}: {why}")
+                result = tune(one, Architecture.ADMITTANCE)
+                if not result.satisfied:
+                    raise ParameterError(
+                        f"{fmt}: axis {a}: the tuned admittance does not meet every "
+                        f"constraint (binding: {result.binding}); run compliant tune --axis {a}"
+                    )
+                gains[a] = axis_gains(one, result)
+            text = to_yaml(
+                ros2_admittance_arm(gains),
+                f"compliant: tuned admittance for {sc.name!r}, axes {', '.join(gains)}\n"
+                "force sign: the controller reads the F/T wrench as the force on the robot "
+                "(f_ext)",
+            )
+        elif fmt == "franka-impedance":
+            k = {a: sc.target.stiffness[AXES.index(a)] for a in usable}
+            m = {a: float(one.robot.mass) for a, one in usable.items() if isinstance(one, Scenario)}
+            text = to_yaml(
+                franka_impedance_arm(k, m, sc.nullspace_stiffness),
+                f"compliant: Franka Cartesian impedance for {sc.name!r}\n"
+                "applied: the damping 2 sqrt(K) and the damping ratio it gives on each "
+                "axis' apparent mass",
+            )
+        else:
+            raise UsageError(
+                f"--format {fmt!r}: an arm exports ros2-admittance or franka-impedance"
+            )
+    except ExportError as e:
+        raise ParameterError(f"{fmt}: {e}") from None
+    if out_file is None:
+        typer.echo(text, nl=False)
+    else:
+        out_file.write_text(text)
+        from compliant.cli.common import err
+
+        err.print(f"wrote {out_file}", markup=False)
+
+
+def tune_arm(sc: ArmScenario, axes: tuple[str, ...], arch: Any, zeta: float, as_json: bool) -> None:
+    """`tune` on an arm: each axis' 1-DOF tuning of ``arch``."""
+    from compliant.choose.tune import tune as run
+
+    res = run_axes(sc, axes, lambda one: run(one, arch, zeta).to_dict())
+    summary = arm_header(sc) | {
+        "satisfied": all(d["satisfied"] for d in res.values() if not isinstance(d, str))
+    }
+    if as_json:
+        print_json(
+            {
+                "axes": {k: ({"reason": v} if isinstance(v, str) else v) for k, v in res.items()},
+                "arm": summary,
+            }
+        )
+        return
+    t = Table(title=f"{sc.name}: {arch.value} tuned per axis")
+    for c in ("axis", "meets every constraint", "binding", "M_d", "D_d", "K_d"):
+        t.add_column(c)
+    for a, d in res.items():
+        if isinstance(d, str):
+            t.add_row(a, "-", d, "-", "-", "-")
+            continue
+        tg = d.get("parameters", {})
+        t.add_row(
+            a,
+            "yes" if d["satisfied"] else "NO",
+            str(d.get("binding") or "-"),
+            _g(tg.get("mass")),
+            _g(tg.get("damping")),
+            _g(tg.get("stiffness")),
+        )
+    out.print(t)

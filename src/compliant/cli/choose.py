@@ -10,6 +10,7 @@ import typer
 from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
+from compliant.cli.arm import AxisOpt, choose_arm, export_arm, parse_axes, tune_arm
 from compliant.cli.common import (
     FileArg,
     JsonOpt,
@@ -20,8 +21,8 @@ from compliant.cli.common import (
     out,
     print_json,
 )
-from compliant.io.scenario import dumps, load
-from compliant.models.parameters import Architecture, ParameterError
+from compliant.io.scenario import dumps, load_any
+from compliant.models.parameters import Architecture, ParameterError, Scenario
 
 
 def _progress() -> Progress:
@@ -52,13 +53,18 @@ def choose(
     file: FileArg,
     zeta: Annotated[float, typer.Option(help="Minimum damping ratio of the rendered law.")] = 1.0,
     as_json: JsonOpt = False,
+    axis: AxisOpt = None,
 ) -> None:
     """Impedance, admittance, hybrid or none: the verdict with quantified reasons."""
     from compliant.choose.recommend import choose as run
 
     if not (math.isfinite(zeta) and zeta > 0):
         raise UsageError(f"--zeta {zeta!r}: must be a finite number > 0")
-    sc = load(file)
+    loaded = load_any(file)
+    if not isinstance(loaded, Scenario):  # an arm: a verdict per axis and for the arm
+        choose_arm(loaded, parse_axes(axis), zeta, as_json)
+        return
+    sc = loaded
     with _progress() as bar:
         task = bar.add_task("tuning", total=None)
         choice = run(sc, zeta, progress=lambda a: bar.update(task, description=f"tuning {a}"))
@@ -137,6 +143,7 @@ def tune(
         Path | None, typer.Option("--out", help="Write the tuned, complete scenario (TOML) here.")
     ] = None,
     as_json: JsonOpt = False,
+    axis: AxisOpt = None,
 ) -> None:
     """Tune M_d, D_d, K_d (and the hybrid duty): every constraint, the binding one, margins."""
     from compliant.choose.tune import tune as run
@@ -144,7 +151,13 @@ def tune(
     arch = _architecture(architecture)
     if not (math.isfinite(zeta) and zeta > 0):
         raise UsageError(f"--zeta {zeta!r}: must be a finite number > 0")
-    sc = load(file)
+    loaded = load_any(file)
+    if not isinstance(loaded, Scenario):  # an arm: each axis tuned
+        if out_file is not None:
+            raise UsageError("--out writes a 1-DOF scenario; for an arm use --json")
+        tune_arm(loaded, parse_axes(axis), arch, zeta, as_json)
+        return
+    sc = loaded
     why = (
         sc.check_architecture(arch)
         if arch is not Architecture.HYBRID
@@ -199,7 +212,10 @@ def tune(
 def export(
     file: FileArg,
     fmt: Annotated[str, typer.Option("--format", help="ros2-admittance | franka-impedance | json")],
-    axis: Annotated[str, typer.Option(help="x | y | z")] = "z",
+    axis: Annotated[
+        str | None,
+        typer.Option(help="x | y | z (default z); an arm: axes of x..rz, comma-separated"),
+    ] = None,
     out_file: Annotated[
         Path | None, typer.Option("--out", help="Write here instead of stdout.")
     ] = None,
@@ -212,9 +228,14 @@ def export(
 
     if fmt not in FORMATS:
         raise UsageError(f"--format {fmt!r}: must be one of {', '.join(FORMATS)}")
+    loaded = load_any(file)
+    if not isinstance(loaded, Scenario):  # an arm: 6-vectors (docs/arms.md)
+        export_arm(loaded, fmt, axis, out_file)
+        return
+    axis = "z" if axis is None else axis
     if axis not in ("x", "y", "z"):
         raise UsageError(f"--axis {axis!r}: must be x, y or z")
-    sc = load(file)
+    sc = loaded
     arch = FORMATS[fmt]
     if arch is None:
         choice = run_choose(sc)

@@ -1,0 +1,134 @@
+"""Exports of an arm's per-axis gains as the controllers' 6-vectors (x y z rx ry rz).
+
+Each axis is validated by the single-axis export of :mod:`compliant.io.export`
+(bounds, the ros2 integrator's stability, Franka's cfg ranges); this module
+only gathers the axes into one parameter set.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any
+
+from compliant.io.export import (
+    _ROS2_OTHER_GROUP_MASS,
+    AXES,
+    FRANKA_CFG,
+    FRANKA_CONTROLLER,
+    AxisGains,
+    ExportError,
+    ros2_admittance,
+)
+
+
+def ros2_admittance_arm(
+    gains: Mapping[str, AxisGains], controller_name: str = "admittance_controller"
+) -> dict[str, Any]:
+    """ros2_controllers admittance parameters with every axis of ``gains`` selected.
+
+    ``admittance.mass``, ``damping_ratio`` and ``stiffness`` are the 6-vectors of
+    the tuned axes (``zeta = D_d / (2 sqrt(M_d K_d))``, which the controller turns
+    back into ``D = zeta 2 sqrt(M K)``, ``admittance_rule_impl.hpp``);
+    ``selected_axes`` is true on those axes; the others get no force, no
+    stiffness and no damping, and mass 1. ``ft_sensor.filter_coefficient`` is the
+    axes' common filter (they share one sensor). The rule applies ``mass_inv`` in
+    the base frame but masks forces in ``control.frame.id``: per-axis masses are
+    exact when the two frames are aligned (``arm.axes_frame = "world"`` with the
+    control frame the base).
+
+    Raises
+    ------
+    ExportError
+        An axis the single-axis export refuses (the message names the axis), or
+        axes with different force filters.
+    """
+    if not gains:
+        raise ExportError("no axis to export")
+    per_axis: dict[str, dict[str, Any]] = {}
+    for axis, g in gains.items():
+        try:
+            p = ros2_admittance(g, axis, controller_name=controller_name)
+        except ExportError as e:
+            raise ExportError(f"axis {axis}: {e}") from None
+        per_axis[axis] = p[controller_name]["ros__parameters"]
+    coeffs = {a: p["ft_sensor"]["filter_coefficient"] for a, p in per_axis.items()}
+    if len(set(coeffs.values())) > 1:
+        raise ExportError(
+            f"the axes need different force filters {coeffs}: one sensor has one filter"
+        )
+    mass, zeta, stiffness = [_ROS2_OTHER_GROUP_MASS] * 6, [0.0] * 6, [0.0] * 6
+    for axis, p in per_axis.items():
+        i = AXES.index(axis)
+        mass[i] = p["admittance"]["mass"][i]
+        zeta[i] = p["admittance"]["damping_ratio"][i]
+        stiffness[i] = p["admittance"]["stiffness"][i]
+    first = next(iter(per_axis.values()))
+    params = {
+        "ft_sensor": {"filter_coefficient": first["ft_sensor"]["filter_coefficient"]},
+        "admittance": {
+            "selected_axes": [a in gains for a in AXES],
+            "mass": [float(v) for v in mass],
+            "damping_ratio": [float(v) for v in zeta],
+            "stiffness": [float(v) for v in stiffness],
+            "joint_damping": 0.0,
+        },
+    }
+    return {controller_name: {"ros__parameters": params}}
+
+
+def franka_impedance_arm(
+    stiffness: Mapping[str, float],
+    apparent_mass: Mapping[str, float],
+    nullspace_stiffness: float = 0.0,
+) -> dict[str, Any]:
+    """franka_ros Cartesian impedance example parameters, and what they apply on each axis.
+
+    The controller has one ``translational_stiffness`` (x y z) and one
+    ``rotational_stiffness`` (rx ry rz) and damping ``2 sqrt(K)``
+    (``cartesian_impedance_example_controller.cpp``, ``complianceParamCallback``).
+    Each group's stiffness must be the same on its axes; on an axis of apparent
+    mass ``m`` the damping ratio it gives is ``2 sqrt(K) / (2 sqrt(m K)) = 1 /
+    sqrt(m)``.
+
+    Parameters
+    ----------
+    stiffness : mapping axis -> float
+        N/m or N m/rad per axis (at least one axis of each group written).
+    apparent_mass : mapping axis -> float
+        kg or kg m^2 per axis (the reduction's).
+    """
+    groups = {"translational_stiffness": AXES[:3], "rotational_stiffness": AXES[3:]}
+    cfg: dict[str, float] = {}
+    for key, axes in groups.items():
+        values = {a: stiffness[a] for a in axes if a in stiffness}
+        if not values:
+            cfg[key] = FRANKA_CFG[key][0]
+            continue
+        if len({round(v, 9) for v in values.values()}) > 1:
+            raise ExportError(
+                f"{key} is one value for {', '.join(axes)}, but the axes ask for {values}"
+            )
+        k = next(iter(values.values()))
+        _, lo, hi = FRANKA_CFG[key]
+        if not lo <= k <= hi:
+            raise ExportError(f"{key} {k:g} is outside the cfg range [{lo:g}, {hi:g}]")
+        cfg[key] = float(k)
+    _, lo, hi = FRANKA_CFG["nullspace_stiffness"]
+    if not lo <= nullspace_stiffness <= hi:
+        raise ExportError(
+            f"nullspace_stiffness {nullspace_stiffness:g} is outside the cfg range [{lo:g}, {hi:g}]"
+        )
+    cfg["nullspace_stiffness"] = float(nullspace_stiffness)
+    applied: dict[str, Any] = {}
+    for a in AXES:
+        k = cfg["rotational_stiffness" if a in AXES[3:] else "translational_stiffness"]
+        d = 2.0 * math.sqrt(k)
+        m = apparent_mass.get(a)
+        applied[a] = {
+            "stiffness": k,
+            "damping": d,
+            "apparent_mass": m,
+            "damping_ratio": None if m is None or k == 0 else d / (2.0 * math.sqrt(m * k)),
+        }
+    return {"controller": FRANKA_CONTROLLER, "parameters": cfg, "applied": applied}

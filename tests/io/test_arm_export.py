@@ -1,0 +1,100 @@
+"""Arm exports: ros2 admittance 6-vectors against the peer definition; Franka per-axis ratios."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import pytest
+import yaml
+
+from compliant.io.arm_export import franka_impedance_arm, ros2_admittance_arm
+from compliant.io.export import AxisGains, ExportError, ros2_admittance, to_yaml
+from tests.cli.helpers import edited, run
+from tests.io.test_export import definition_errors
+
+ROOT = Path(__file__).resolve().parents[2]
+NAME = "ros2_admittance_controller_parameters.yaml"
+
+
+@pytest.fixture(scope="module")
+def definition() -> dict:
+    """The peer definition from ``../shared/peers`` (a worktree: one level further up)."""
+    for base in (ROOT.parent, ROOT.parent.parent):
+        path = base / "shared" / "peers" / NAME
+        if path.is_file():
+            with path.open(encoding="utf-8") as f:
+                return yaml.safe_load(f)["admittance_controller"]
+    pytest.skip(f"peer definition ../shared/peers/{NAME} is absent")
+
+
+def _g(m, d, k, cutoff=20.0):
+    return AxisGains(
+        mass=m,
+        damping=d,
+        stiffness=k,
+        robot_mass=3.0,
+        sample_time=0.002,
+        force_filter_cutoff_hz=cutoff,
+    )
+
+
+def test_ros2_arm_vectors_validate_against_the_peer_definition(definition):
+    gains = {"x": _g(5.0, 31.6, 50.0), "z": _g(8.0, 60.0, 200.0), "rz": _g(0.5, 3.2, 5.0)}
+    exported = ros2_admittance_arm(gains)
+    params = yaml.safe_load(to_yaml(exported, "t"))["admittance_controller"]["ros__parameters"]
+    assert definition_errors(params, definition) == []
+    adm = params["admittance"]
+    assert adm["selected_axes"] == [True, False, True, False, False, True]
+    assert adm["mass"] == [5.0, 1.0, 8.0, 1.0, 1.0, 0.5]
+    assert adm["stiffness"] == [50.0, 0.0, 200.0, 0.0, 0.0, 5.0]
+    # admittance_rule_impl.hpp: D = damping_ratio * 2 * sqrt(M K) gives back D_d.
+    for i, g in ((0, gains["x"]), (2, gains["z"]), (5, gains["rz"])):
+        D = adm["damping_ratio"][i] * 2.0 * math.sqrt(adm["mass"][i] * adm["stiffness"][i])
+        assert D == pytest.approx(g.damping, rel=1e-12)
+    # The sensor filter is the single-axis export's (tested there against control_toolbox).
+    single = ros2_admittance(gains["z"], "z")["admittance_controller"]["ros__parameters"]
+    assert params["ft_sensor"] == single["ft_sensor"]
+
+
+def test_ros2_arm_refuses_with_the_axis_named():
+    with pytest.raises(ExportError, match="axis rz: damping 1.0 with stiffness 0"):
+        ros2_admittance_arm({"z": _g(8.0, 60.0, 200.0), "rz": _g(0.5, 1.0, 0.0)})
+    with pytest.raises(ExportError, match="different force filters"):
+        ros2_admittance_arm({"z": _g(8.0, 60.0, 200.0), "x": _g(8.0, 60.0, 200.0, cutoff=5.0)})
+
+
+def test_franka_arm_damping_ratio_on_each_apparent_mass():
+    m = {"x": 0.96, "y": 0.955, "z": 3.96, "rx": 0.0357, "ry": 0.0418, "rz": 0.00663}
+    k = {a: (200.0 if a in "xyz" else 10.0) for a in m}
+    d = franka_impedance_arm(k, m, 0.5)
+    assert d["parameters"] == {
+        "translational_stiffness": 200.0,
+        "rotational_stiffness": 10.0,
+        "nullspace_stiffness": 0.5,
+    }
+    for a, mass in m.items():
+        # cartesian_impedance_example_controller.cpp: damping = 2 sqrt(K); ratio 1/sqrt(m).
+        assert d["applied"][a]["damping"] == pytest.approx(2.0 * math.sqrt(k[a]))
+        assert d["applied"][a]["damping_ratio"] == pytest.approx(1.0 / math.sqrt(mass))
+    with pytest.raises(ExportError, match="translational_stiffness is one value"):
+        franka_impedance_arm({"x": 100.0, "z": 200.0}, m)
+    with pytest.raises(ExportError, match=r"rotational_stiffness 150 is outside the cfg range"):
+        franka_impedance_arm({"rz": 150.0}, m)
+
+
+def test_export_cli_on_an_arm(tmp_path, definition):
+    path = edited(tmp_path, "arm_panda_surface.toml", {"arm.configurations": "random:2"})
+    code, text, err = run("export", str(path), "--format", "franka-impedance")
+    assert code == 0, err
+    d = yaml.safe_load(text)
+    assert d["parameters"]["translational_stiffness"] == 200.0
+    assert d["applied"]["x"]["apparent_mass"] == pytest.approx(0.96, abs=0.005)
+    ur5 = edited(tmp_path, "arm_ur5_hand_guiding.toml", {"arm.configurations": "random:2"})
+    code, text, err = run("export", str(ur5), "--format", "ros2-admittance", "--axis", "z")
+    assert code == 0, err
+    params = yaml.safe_load(text)["admittance_controller"]["ros__parameters"]
+    assert definition_errors(params, definition) == []
+    assert params["admittance"]["selected_axes"] == [False, False, True, False, False, False]
+    code, _, err = run("export", str(ur5), "--format", "json")
+    assert code == 2 and "an arm exports ros2-admittance or franka-impedance" in err
