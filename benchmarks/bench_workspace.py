@@ -57,10 +57,10 @@ def main() -> None:
     batched = np.array([m.stiffness_limit[:sub] for m in w.maps]).T
     same = np.allclose(lims, batched, rtol=1e-12, equal_nan=True)
     print(f"workspace map, {n} Panda configurations x 6 axes, impedance")
-    print(f"  batched:          {t_batch:8.2f} s  {n / t_batch:10.0f} configurations/s")
+    print(f"  batched:          {t_batch:8.2f} s  {n / t_batch:10.3g} configurations/s")
     print(
         f"  per-configuration loop (scaled from {sub}): {t_plain:8.2f} s  "
-        f"{n / t_plain:10.0f} configurations/s"
+        f"{n / t_plain:10.3g} configurations/s"
     )
     print(f"  ratio: {t_plain / t_batch:.1f}x; stiffness limits identical: {same}")
 
