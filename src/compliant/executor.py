@@ -120,9 +120,11 @@ class DaskExecutor:
         where = {f.key: i for i, f in enumerate(futures)}
         out: list[Any] = [None] * len(futures)
         try:
-            for fut in as_completed(futures):
+            # with_results: results arrive in batches as they complete (no round
+            # trip per future); a chunk's own exception is re-raised here.
+            for fut, res in as_completed(futures, with_results=True):
                 i = where[fut.key]
-                out[i] = fut.result()  # re-raises the chunk's own exception
+                out[i] = res
                 fut.release()
                 if progress is not None:
                     progress(i)
