@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import numpy as np
 import typer
@@ -12,15 +12,18 @@ from rich.table import Table
 from compliant.cli.common import (
     FileArg,
     JsonOpt,
+    UsageError,
     _architectures,
     _num,
     app,
+    err,
     guarded,
     out,
     print_json,
     staged,
 )
-from compliant.io.scenario import load
+from compliant.io.scenario import load_any
+from compliant.models.parameters import Architecture, ParameterError, Scenario
 
 
 @app.command()
@@ -41,7 +44,11 @@ def simulate(
     from compliant.simulate.engine import simulate as run
     from compliant.simulate.kernel import COLUMNS
 
-    scenario = load(file)
+    loaded = load_any(file)
+    if not isinstance(loaded, Scenario):
+        _simulate_arm(loaded, architecture, out_dir, as_json)
+        return
+    scenario = loaded
     archs = _architectures(scenario, architecture)
     results = [run(scenario, a) for a in archs]
     with staged(out_dir) as tmp:
@@ -66,6 +73,96 @@ def simulate(
     for col in (
         "architecture",
         "stable",
+        "final x (m)",
+        "final f_ext (N)",
+        "peak |f_ext| (N)",
+        "overshoot (%)",
+        "settling (s)",
+    ):
+        table.add_column(col)
+    for r in results:
+        s = r.summary()
+        table.add_row(
+            r.architecture.value,
+            "yes" if s["stable"] else "NO",
+            _num(s["final"]["position"], ".6g"),
+            _num(s["final"]["force"], ".4g"),
+            f"{s['peak_force']:.4g}",
+            _num(None if s["overshoot"] is None else 100 * s["overshoot"], ".3g"),
+            _num(s["settling_time"], ".3g"),
+        )
+    out.print(table)
+    for r in results:
+        if r.divergence_reason:
+            out.print(f"{r.architecture.value}: {r.divergence_reason}", markup=False)
+    if out_dir is not None:
+        out.print(
+            f"wrote {', '.join(r.architecture.value + '.csv' for r in results)} and "
+            f"simulation.png to {out_dir}",
+            markup=False,
+        )
+
+
+def _arm_architectures(sc: Any, choice: str) -> list[Architecture]:
+    """The architectures an arm run takes: one named, or every one its hardware allows."""
+    from compliant.controllers.cartesian import arm_setup
+
+    names = [Architecture.IMPEDANCE, Architecture.ADMITTANCE]
+    if choice not in ("both", "all"):
+        try:
+            arch = Architecture(choice)
+        except ValueError:
+            raise UsageError(
+                f"--architecture {choice!r}: must be one of impedance, admittance, both"
+            ) from None
+        arm_setup(sc, arch)  # refuses with the reason
+        return [arch]
+    feasible, why = [], {}
+    for a in names:
+        try:
+            arm_setup(sc, a)
+            feasible.append(a)
+        except ParameterError as e:
+            why[a] = str(e)
+    if not feasible:
+        raise ParameterError(
+            "no architecture can run on this arm: "
+            + "; ".join(f"{a.value}: {w}" for a, w in why.items())
+        )
+    for a, w in why.items():
+        err.print(f"note: {a.value} skipped: {w}", markup=False, highlight=False)
+    return feasible
+
+
+def _simulate_arm(sc: Any, architecture: str, out_dir: Path | None, as_json: bool) -> None:
+    """`simulate` on an arm scenario: the multibody run in MuJoCo (docs/arms.md)."""
+    from compliant.report.figures import arm_simulation_figure, save_png
+    from compliant.simulate.multibody import simulate_arm
+
+    archs = _arm_architectures(sc, architecture)
+    results = [simulate_arm(sc, a) for a in archs]
+    with staged(out_dir) as tmp:
+        if tmp is not None:
+            for r in results:
+                np.savetxt(
+                    tmp / f"{r.architecture.value}.csv",
+                    r.table(),
+                    delimiter=",",
+                    header=",".join(r.columns),
+                    comments="",
+                    fmt="%.10g",
+                )
+            save_png(arm_simulation_figure(results, sc.name), str(tmp / "simulation.png"))
+    if as_json:
+        print_json({r.architecture.value: r.summary() for r in results})
+        return
+    table = Table(
+        title=f"{sc.name}: multibody simulation ({sc.simulation.duration:g} s at "
+        f"{1.0 / sc.control.sample_time:g} Hz, {sc.arm.name}, along {sc.contact.name})"
+    )
+    for col in (
+        "architecture",
+        "stable (every joint)",
         "final x (m)",
         "final f_ext (N)",
         "peak |f_ext| (N)",

@@ -87,3 +87,39 @@ def save_png(fig: Figure, path: str) -> None:
     with plt.rc_context(STYLE):
         fig.savefig(path, format="png", dpi=120)
     plt.close(fig)
+
+
+def arm_simulation_figure(results: Sequence[Any], title: str = "") -> Figure:
+    """Multibody runs: along the contact axis (x with its command, f_ext) and every joint.
+
+    ``results`` are :class:`~compliant.simulate.multibody.ArmSimulationResult`;
+    the joint panel shows ``q_i - q_i(0)`` per joint (solid: first architecture).
+    """
+    with plt.rc_context(STYLE):
+        fig, (ax_x, ax_f, ax_q) = _fig(3, 1, (7.0, 7.0))
+        for j, r in enumerate(results):
+            name = r.architecture.value
+            c = color(name)
+            ax_x.plot(r.t, r.x * 1e3, color=c, label=f"{name}: x")
+            ax_x.plot(r.t, r.x_c * 1e3, color=c, ls="--", lw=0.8, label=f"{name}: command")
+            ax_f.plot(r.t, r.f_ext, color=c, label=f"{name}: f_ext")
+            for i in range(r.q.shape[1]):
+                ax_q.plot(
+                    r.t,
+                    r.q[:, i] - r.q[0, i],
+                    lw=0.8,
+                    ls="-" if j == 0 else "--",
+                    label=f"q_{i + 1}" if j == 0 else None,
+                )
+            if r.diverged_at is not None:
+                ax_x.axvline(r.diverged_at, color=c, ls=":", lw=1)
+        ax_x.set_ylabel("along the contact axis x (mm or mrad)")
+        ax_f.set_ylabel("f_ext on the robot (N or N m)")
+        ax_q.set_ylabel("q - q(0) (rad or m)")
+        ax_q.set_xlabel("time t (s)")
+        ax_x.legend(loc="best", ncol=2)
+        ax_f.legend(loc="best")
+        ax_q.legend(loc="best", ncol=4)
+        if title:
+            ax_x.set_title(title)
+    return fig

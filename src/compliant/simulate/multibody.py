@@ -312,15 +312,25 @@ class ArmSimulationResult:
 
 
 def _stable(signals: list[np.ndarray], noisy: bool) -> bool:
-    """The 1-DOF verdict (:mod:`compliant.simulate.results`) on every signal at once."""
-    for s in signals:
-        n = len(s)
-        tail = s[n - max(n // 5, 2) :] if n >= 4 else s
-        h = len(tail) // 2
-        if h < 1:
+    """Neither grows nor keeps oscillating, judged on every signal (contact axis and each joint).
+
+    The 1-DOF verdict (:mod:`compliant.simulate.results`) compares ranges over
+    the two halves of the run's last fifth; an arm's slow modes (the nullspace
+    term, overdamped rotations) can last longer than that window and make a
+    decaying run look like growth. Here the two windows are the run's fourth
+    and fifth fifths and each is measured by its largest deviation from the
+    final value: a decaying motion comes closer to it, a growing or sustained
+    one does not (second window above 99 % of the first; 150 % with sensor
+    noise), unless negligible (1e-6 of the run's range, plus 1e-12).
+    """
+    for sig in signals:
+        n = len(sig)
+        if n < 10:
             continue
-        r1, r2 = np.ptp(tail[:h]), np.ptp(tail[h:])
-        if bool(_not_decaying(np.asarray(r1), np.asarray(r2), np.asarray(np.ptp(s)), noisy)):
+        end = sig[-1]
+        d1 = np.max(np.abs(sig[3 * n // 5 : 4 * n // 5] - end))
+        d2 = np.max(np.abs(sig[4 * n // 5 :] - end))
+        if bool(_not_decaying(np.asarray(d1), np.asarray(d2), np.asarray(np.ptp(sig)), noisy)):
             return False
     return True
 

@@ -1,0 +1,44 @@
+"""`compliant simulate` on arm scenarios (MuJoCo) through the real entry point."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tests.cli.helpers import EXAMPLES, edited, run, run_json
+
+
+def test_arm_csv_png_and_table(tmp_path):
+    """Along the contact axis the 1-DOF columns, then q_i, qdot_i, tau_i; the steady force is the
+    series-spring closed form with the axis' stiffness (``K = 200``, ``K_e = 5000``)."""
+    src = edited(tmp_path, "arm_panda_surface.toml", {"simulation.duration": 3.0})
+    code, out, err = run("simulate", str(src), "--out", str(tmp_path / "o"))
+    assert code == 0, err
+    assert sorted(p.name for p in (tmp_path / "o").iterdir()) == ["impedance.csv", "simulation.png"]
+    header = (tmp_path / "o" / "impedance.csv").read_text().splitlines()[0].split(",")
+    assert header[:8] == ["t", "x", "v", "f_ext", "u", "x_c", "v_c", "contact"]
+    assert header[8:] == [f"{k}_{i}" for k in ("q", "qdot", "tau") for i in range(1, 8)]
+    table = np.loadtxt(tmp_path / "o" / "impedance.csv", delimiter=",", skiprows=1)
+    x_ss = (200.0 * 0.02 + 5000.0 * 0.005) / 5200.0
+    assert table[-1, 1] == pytest.approx(x_ss, rel=1e-4)
+    assert table[-1, 3] == pytest.approx(-5000.0 * (x_ss - 0.005), rel=1e-3)
+    assert "multibody simulation" in out and "impedance" in out
+    assert "admittance skipped" in err  # no target.mass: no virtual mass to render
+
+
+def test_arm_json_wrist_is_unstable_at_50():
+    """The Panda wrist example (rotational K = 50, D = 2 sqrt(K), 1 kHz) limit-cycles in MuJoCo."""
+    out = run_json("simulate", str(EXAMPLES / "arm_panda_wrist.toml"))
+    assert set(out) == {"impedance"}
+    imp = out["impedance"]
+    for key in ("stable", "diverged_at", "final", "peak_force", "overshoot", "settling_time"):
+        assert key in imp
+    assert imp["stable"] is False
+
+
+def test_arm_architecture_that_cannot_run_is_one_line(tmp_path):
+    code, out, err = run(
+        "simulate", str(EXAMPLES / "arm_panda_surface.toml"), "--architecture", "admittance"
+    )
+    assert code == 2 and out == ""
+    assert len(err.strip().splitlines()) == 1 and "target.mass" in err
