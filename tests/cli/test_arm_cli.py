@@ -144,3 +144,29 @@ def test_choose_and_tune_on_an_arm_axis(tmp_path):
     assert t["arm"]["satisfied"] == t["axes"]["z"]["satisfied"]
     code, _, err = run("tune", str(path), "--architecture", "impedance", "--out", "x.toml")
     assert code == 2 and "--out writes a 1-DOF scenario" in err
+
+
+def test_limits_per_axis_equal_the_1dof_limits_of_the_axis(tmp_path):
+    from compliant.analysis.limits import limits as find
+    from compliant.models.reduction import axis_scenarios
+
+    path = edited(tmp_path, "arm_panda_wrist.toml", {"arm.configurations": "random:2"})
+    d = run_json(
+        "limits",
+        str(path),
+        "--architecture",
+        "impedance",
+        "--param",
+        "target.damping",
+        "--range",
+        "0.1:30",
+        "--axis",
+        "rz",
+        "--no-passive",
+    )
+    one = axis_scenarios(load_arm_scenario(path))["rz"]
+    want = find(one, "impedance", "target.damping", 0.1, 30.0, passive=False)
+    assert d["axes"]["rz"]["stable_intervals"] == [list(i) for i in want.stable_intervals]
+    # The Franka law's D = 2 sqrt(50) = 14.1 N m s/rad is past the wrist's upper edge.
+    ((lo, hi),) = want.stable_intervals
+    assert hi < 14.14

@@ -46,7 +46,9 @@ def test_the_contract_example_reads(tmp_path):
 
     p.write_text(tomli_w.dumps(base()))
     assert isinstance(load_any(p), ArmScenario) and isinstance(load_arm(p), ArmScenario)
-    with pytest.raises(ScenarioError, match=r"\[arm\]: this is an arm scenario"):
+    with pytest.raises(
+        ScenarioError, match=r"\[arm\]: an arm scenario, and this takes a 1-DOF scenario"
+    ):
         load(p)
 
 

@@ -514,3 +514,49 @@ def tune_arm(sc: ArmScenario, axes: tuple[str, ...], arch: Any, zeta: float, as_
             _g(tg.get("stiffness")),
         )
     out.print(t)
+
+
+def limits_arm(
+    sc: ArmScenario,
+    axes: tuple[str, ...],
+    evaluate: Callable[[Scenario], dict[str, Any]],
+    as_json: bool,
+) -> None:
+    """`limits` on an arm: each axis' intervals (an axis the key cannot vary on says why)."""
+
+    def guarded_one(one: Scenario) -> dict[str, Any] | str:
+        try:
+            return evaluate(one)
+        except ParameterError as e:
+            return str(e)
+
+    res = run_axes(sc, axes, guarded_one)  # type: ignore[arg-type]
+    if as_json:
+        print_json(
+            {
+                "axes": {k: ({"reason": v} if isinstance(v, str) else v) for k, v in res.items()},
+                "arm": arm_header(sc),
+            }
+        )
+        return
+    t = Table(title=f"{sc.name}: limits per axis ({sc.contact.name} in contact)")
+    for c in ("axis", "architecture", "stable", "passive"):
+        t.add_column(c)
+
+    def fmt(iv: list[list[float]] | None) -> str:
+        if iv is None:
+            return "-"
+        return ", ".join(f"[{a:.6g}, {b:.6g}]" for a, b in iv) if iv else "none"
+
+    for a, d in res.items():
+        if isinstance(d, str):
+            t.add_row(a, "-", d, "-")
+            continue
+        arch = d["architecture"]
+        t.add_row(
+            a,
+            arch.value if hasattr(arch, "value") else str(arch),
+            fmt(d["stable_intervals"]),
+            fmt(d["passive_intervals"]),
+        )
+    out.print(t)

@@ -13,6 +13,7 @@ import typer
 from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 from rich.table import Table
 
+from compliant.cli.arm import AxisOpt, limits_arm, parse_axes
 from compliant.cli.common import (
     FileArg,
     JsonOpt,
@@ -26,7 +27,7 @@ from compliant.cli.common import (
     staged,
 )
 from compliant.executor import LOCAL, open_executor, parse_scheduler
-from compliant.io.scenario import load
+from compliant.io.scenario import load, load_any
 from compliant.models.parameters import Architecture, Scenario
 
 if TYPE_CHECKING:
@@ -456,38 +457,49 @@ def limits(
     ] = False,
     scheduler: SchedulerOpt = LOCAL,
     as_json: JsonOpt = False,
+    axis: AxisOpt = None,
 ) -> None:
     """Intervals of one key over which the loop is stable and the port passive (edges to 1e-6)."""
     from compliant.analysis.limits import limits as find
 
     sampled = _time(time)
     where = parse_scheduler(scheduler)
-    scenario = load(file)
-    arch = _architecture(scenario, architecture, None)
     lo, hi = _range(range_)
-    with open_executor(where) as ex:
-        res = find(
-            scenario, arch, param, lo, hi, sampled=sampled, passive=not no_passive, executor=ex
-        )
+
+    def run_one(scenario: Scenario) -> tuple[Any, Any]:
+        arch = _architecture(scenario, architecture, None)
+        with open_executor(where) as ex:
+            res = find(
+                scenario, arch, param, lo, hi, sampled=sampled, passive=not no_passive, executor=ex
+            )
+        return arch, res
+
+    def as_dict(arch: Any, res: Any) -> dict[str, Any]:
+        return {
+            "key": res.key,
+            "architecture": arch,
+            "time": time,
+            "range": list(res.range),
+            "stable_intervals": [list(i) for i in res.stable_intervals],
+            "passive_intervals": None
+            if res.passive_intervals is None
+            else [list(i) for i in res.passive_intervals],
+            "stable_edges": [e.__dict__ for e in res.stable_edges],
+            "passive_edges": None
+            if res.passive_edges is None
+            else [e.__dict__ for e in res.passive_edges],
+            "rtol": res.rtol,
+            "passivity_method": res.passivity_method,
+        }
+
+    loaded = load_any(file)
+    if not isinstance(loaded, Scenario):  # an arm: each axis' 1-DOF limits
+        limits_arm(loaded, parse_axes(axis), lambda one: as_dict(*run_one(one)), as_json)
+        return
+    scenario = loaded
+    arch, res = run_one(scenario)
     if as_json:
-        print_json(
-            {
-                "key": res.key,
-                "architecture": arch,
-                "time": time,
-                "range": list(res.range),
-                "stable_intervals": [list(i) for i in res.stable_intervals],
-                "passive_intervals": None
-                if res.passive_intervals is None
-                else [list(i) for i in res.passive_intervals],
-                "stable_edges": [e.__dict__ for e in res.stable_edges],
-                "passive_edges": None
-                if res.passive_edges is None
-                else [e.__dict__ for e in res.passive_edges],
-                "rtol": res.rtol,
-                "passivity_method": res.passivity_method,
-            }
-        )
+        print_json(as_dict(arch, res))
         return
     table = Table(
         title=f"{scenario.name}: {arch.value}, {time}: {res.key} in "

@@ -220,8 +220,8 @@ def from_dict(data: dict[str, Any]) -> Scenario:
     _nan_free(data)
     if "arm" in data:
         raise ScenarioError(
-            "[arm]: this is an arm scenario; read it with compliant.io.scenario.load_any "
-            "or load_arm (this command takes a 1-DOF scenario with [robot])"
+            "[arm]: an arm scenario, and this takes a 1-DOF scenario with [robot] "
+            "(arm scenarios: compliant arm, workspace, analyze, choose, tune, limits, export)"
         )
     try:
         s = ScenarioIn.model_validate(data)
