@@ -51,6 +51,7 @@ from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 from typing import Any
 
+import numba as nb
 import numpy as np
 import pinocchio as pin
 
@@ -168,6 +169,7 @@ class CartesianLaw(ABC):
 
     architecture: Architecture = Architecture.IMPEDANCE
     _qp: Any = field(init=False, repr=False, default=None)
+    _limit: Any = field(init=False, repr=False, default=None)
 
     def __post_init__(self) -> None:
         for name in ("stiffness", "damping"):
@@ -179,6 +181,7 @@ class CartesianLaw(ABC):
             if m.shape != (6,) or not np.all(m > 0) or not np.all(np.isfinite(m)):
                 raise ParameterError(f"target.mass = {m.tolist()!r}: needs 6 values > 0")
         object.__setattr__(self, "_qp", q_pin_function(self.arm))
+        object.__setattr__(self, "_limit", np.asarray(self.arm.effort_limit, float))
 
     @property
     def n(self) -> int:
@@ -273,7 +276,48 @@ class CartesianLaw(ABC):
 
     def _limit_torque(self, tau: np.ndarray) -> np.ndarray:
         lim = self.arm.effort_limit
-        return np.clip(tau, -lim, lim)
+        return np.minimum(np.maximum(tau, -lim), lim)
+
+
+@nb.njit(cache=True)
+def _impedance_torque(
+    J: np.ndarray,
+    e: np.ndarray,
+    xdot_err: np.ndarray,
+    K: np.ndarray,
+    D: np.ndarray,
+    w_ns: np.ndarray,
+    g: np.ndarray,
+    limit: np.ndarray,
+) -> np.ndarray:  # pragma: no cover - compiled
+    """``clip(J^T (D xdot_err - K e) + (I - J^T (J J^T)^-1 J) w_ns + g)`` for ``n > 6``.
+
+    The same arithmetic as the numpy path of :meth:`CartesianImpedance.step`
+    (world axes, no force feedback), compiled: the controller step dominates a
+    multibody run. ``(J J^T)`` is solved by Cholesky (it is SPD for a full-rank J).
+    """
+    n = J.shape[1]
+    F = D * xdot_err - K * e
+    tau = J.T @ F
+    A = J @ J.T
+    b = J @ w_ns
+    L = np.linalg.cholesky(A)
+    y = np.zeros(6)
+    for i in range(6):
+        acc = b[i]
+        for k in range(i):
+            acc -= L[i, k] * y[k]
+        y[i] = acc / L[i, i]
+    x = np.zeros(6)
+    for i in range(5, -1, -1):
+        acc = y[i]
+        for k in range(i + 1, 6):
+            acc -= L[k, i] * x[k]
+        x[i] = acc / L[i, i]
+    tau += w_ns - J.T @ x + g
+    for i in range(n):
+        tau[i] = min(max(tau[i], -limit[i]), limit[i])
+    return tau
 
 
 def _nullspace(J: np.ndarray, w: np.ndarray) -> np.ndarray:
@@ -333,22 +377,45 @@ class CartesianImpedance(CartesianLaw):
     ) -> tuple[np.ndarray, np.ndarray]:
         n = self.n
         v_hat, f_hat = self._sense(state, q, v, wrench)
-        pose, J = self._kinematics(q, data)
-        Ra = self.axes_rotation(pose)
-        e = Ra.T @ pose_error(pose, ref.pose)
-        xdot = Ra.T @ (J @ v_hat)
-        F = self.stiffness * -e + self.damping * (Ra.T @ ref.twist - xdot)
+        model, qp, fid = self.arm.model, self._qp(q), self.arm.frame_id
+        J = as_jacobian(pin.computeFrameJacobian(model, data, qp, fid, pin.LOCAL_WORLD_ALIGNED))
+        oMf = data.oMf[fid]
+        e = np.empty(6)
+        e[:3] = oMf.translation - ref.pose.p
+        e[3:] = pin.log3(oMf.rotation @ ref.pose.R.T)
+        xdot = J @ v_hat
+        k_ns = self.nullspace_stiffness
+        if (
+            self.axes_frame is AxesFrame.WORLD
+            and n > 6
+            and not (self.force_feedback or self.coriolis)
+        ):
+            w_ns = k_ns * (self.posture - q) - 2.0 * math.sqrt(k_ns) * v_hat
+            g = pin.computeGeneralizedGravity(model, data, qp)
+            try:
+                tau = _impedance_torque(
+                    J, e, ref.twist - xdot, self.stiffness, self.damping, w_ns, g, self._limit
+                )
+                return tau, np.concatenate([q, f_hat])
+            except np.linalg.LinAlgError:  # J J^T singular: the numpy path's pseudo-inverse
+                pass
+        if self.axes_frame is AxesFrame.WORLD:
+            Ra = None
+            F = self.damping * (ref.twist - xdot) - self.stiffness * e
+        else:
+            Ra = _blockrot(oMf.rotation)
+            F = self.damping * (Ra.T @ (ref.twist - xdot)) - self.stiffness * (Ra.T @ e)
         model, qp = self.arm.model, self._qp(q)
         if self.force_feedback:
             assert self.mass is not None
+            Rt = np.eye(6) if Ra is None else Ra
             Minv = as_square(pin.computeMinverse(model, data, qp))
             Minv = np.triu(Minv) + np.triu(Minv, 1).T
-            Ja = Ra.T @ J
+            Ja = Rt.T @ J
             Lam = np.linalg.pinv(Ja @ Minv @ Ja.T, rcond=1e-10, hermitian=True)
-            F = Lam @ (F / self.mass) + Lam @ (Ra.T @ ref.acceleration)
-            F = F + Lam @ ((Ra.T @ f_hat) / self.mass) - Ra.T @ f_hat
-        tau = J.T @ (Ra @ F)
-        k_ns = self.nullspace_stiffness
+            F = Lam @ (F / self.mass) + Lam @ (Rt.T @ ref.acceleration)
+            F = F + Lam @ ((Rt.T @ f_hat) / self.mass) - Rt.T @ f_hat
+        tau = J.T @ (F if Ra is None else Ra @ F)
         if k_ns > 0.0:
             tau = tau + _nullspace(J, k_ns * (self.posture - q) - 2.0 * math.sqrt(k_ns) * v_hat)
         tau = tau + pin.computeGeneralizedGravity(model, data, qp)
@@ -356,7 +423,7 @@ class CartesianImpedance(CartesianLaw):
             tau = tau + self.arm.damping * v_hat
         if self.coriolis:
             tau = tau + as_square(pin.computeCoriolisMatrix(model, data, qp, v_hat)) @ v_hat
-        nxt = state.copy()
+        nxt = np.concatenate([q, f_hat]) if self.law_states == 0 else state.copy()
         nxt[:n] = q
         nxt[n : n + 6] = f_hat
         return self._limit_torque(tau), nxt

@@ -314,23 +314,24 @@ class ArmSimulationResult:
 def _stable(signals: list[np.ndarray], noisy: bool) -> bool:
     """Neither grows nor keeps oscillating, judged on every signal (contact axis and each joint).
 
-    The 1-DOF verdict (:mod:`compliant.simulate.results`) compares ranges over
-    the two halves of the run's last fifth; an arm's slow modes (the nullspace
-    term, overdamped rotations) can last longer than that window and make a
-    decaying run look like growth. Here the two windows are the run's fourth
-    and fifth fifths and each is measured by its largest deviation from the
-    final value: a decaying motion comes closer to it, a growing or sustained
-    one does not (second window above 99 % of the first; 150 % with sensor
-    noise), unless negligible (1e-6 of the run's range, plus 1e-12).
+    The 1-DOF verdict (:mod:`compliant.simulate.results`: ranges over the two
+    halves of the run's last fifth, the second below 99 % of the first unless
+    negligible, 1e-6 of the run's range plus 1e-12; 150 % with sensor noise),
+    applied to each signal's second difference ``s[k+1] - 2 s[k] + s[k-1]``.
+    An arm's slow stable modes (the nullspace term, overdamped rotations) can
+    last longer than that window, and their slow swing would read as growth on
+    the signal itself; on its second difference they are negligible, while a
+    growing or sustained oscillation (the wrist's Nyquist limit cycle) is not.
     """
     for sig in signals:
-        n = len(sig)
+        dd = np.diff(sig, 2)
+        n = len(dd)
         if n < 10:
             continue
-        end = sig[-1]
-        d1 = np.max(np.abs(sig[3 * n // 5 : 4 * n // 5] - end))
-        d2 = np.max(np.abs(sig[4 * n // 5 :] - end))
-        if bool(_not_decaying(np.asarray(d1), np.asarray(d2), np.asarray(np.ptp(sig)), noisy)):
+        tail = dd[n - n // 5 :]
+        h = len(tail) // 2
+        r1, r2 = np.ptp(tail[:h]), np.ptp(tail[h:])
+        if bool(_not_decaying(np.asarray(r1), np.asarray(r2), np.asarray(np.ptp(dd)), noisy)):
             return False
     return True
 
@@ -428,6 +429,8 @@ def simulate_arm(
     reason: str | None = None
     n_dir = setup.direction
     last = steps - 1
+    virtual = arch is Architecture.ADMITTANCE
+    zeros12 = np.zeros(12)
     x, xdot, J = contact.kinematics(q, v, pdata)
     for k in range(steps):
         f = contact.force(x, xdot)
@@ -440,9 +443,13 @@ def simulate_arm(
             applied = buffer.pop(0)
         else:
             applied = cmd
-        xc = law.along(state, np.concatenate([ref[k, 1] * n_dir, ref[k, 2] * n_dir]))
         touching = x > x_e
-        rec[k] = (k * T, x, xdot, f, 0.0, n_dir @ xc[:6], n_dir @ xc[6:], float(touching))
+        if virtual:
+            xc = law.along(state, zeros12)
+            rec[k] = (k * T, x, xdot, f, 0.0, n_dir @ xc[:6], n_dir @ xc[6:], float(touching))
+        else:  # impedance: the command is the reference (filled in after the loop)
+            rec[k, :4] = (k * T, x, xdot, f)
+            rec[k, 7] = float(touching)
         Q[k], QD[k], JT[k] = q, v, J.T
         if torque:
             TAU[k] = applied
@@ -458,7 +465,7 @@ def simulate_arm(
         mujoco.mj_step(m, d, nstep=N)
         q = d.qpos[qadr].copy()
         v = d.qvel[dof].copy()
-        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
+        if not math.isfinite(float(q.sum() + v.sum())):
             diverged, reason = k + 1, "the state stopped being finite"
             break
         x, xdot, J = contact.kinematics(q, v, pdata)
@@ -488,6 +495,8 @@ def simulate_arm(
             break
     end = steps if diverged is None else diverged
     rec, Q, QD, TAU, JT = rec[:end], Q[:end], QD[:end], TAU[:end], JT[:end]
+    if not virtual:
+        rec[:, 5], rec[:, 6] = ref[:end, 1], ref[:end, 2]
     G = np.array([pin.computeGeneralizedGravity(arm.model, pdata, arm.q_pin(qk)) for qk in Q])
     if not torque:
         TAU = TAU + G  # the hardware's gravity compensation

@@ -1,0 +1,110 @@
+"""A 7-joint arm at 1 kHz in MuJoCo: compliant's multibody run vs a plain Python loop.
+
+Both simulate the Panda surface-following example (Cartesian impedance with the
+Franka example's nullspace term, 1 kHz, contact with a 5000 N/m table) for the
+same simulated time. The obvious alternative is the loop one writes first:
+per sample, Pinocchio for ``J`` and ``g``, the law in numpy with
+``np.linalg.pinv`` for the nullspace projector, and the contact force
+computed in Python and applied through ``xfrc_applied`` at every MuJoCo step
+(four Euler steps per sample, the usual choice to resolve the contact).
+compliant runs the same law (:mod:`compliant.controllers.cartesian`, compiled
+core), RK4 with the step count its accuracy rule gives, and the contact as a
+MuJoCo actuator (no Python per step). Prints CPU seconds per simulated second
+(``time.process_time``: the machine is shared, wall time counts other jobs),
+the real-time factor of each and the ratio.
+
+Run: ``python benchmarks/bench_multibody.py``
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pinocchio as pin
+
+from compliant.controllers.cartesian import arm_setup
+from compliant.io.scenario import load_any
+from compliant.simulate.multibody import build_mujoco, simulate_arm
+
+ROOT = Path(__file__).resolve().parents[1]
+SIMULATED = 2.0  # s
+
+
+def plain_loop(sc, duration: float, substeps: int = 4) -> float:
+    """The first loop one writes (module docstring); returns the final contact force."""
+    setup = arm_setup(sc, "impedance")
+    arm, contact, base = setup.law.arm, setup.contact, setup.base
+    mj = build_mujoco(setup, sc.control.sample_time, substeps)
+    m = mj.model
+    m.opt.integrator = mujoco.mjtIntegrator.mjINT_EULER
+    d = mujoco.MjData(m)
+    q0 = np.array(sc.configuration)
+    d.qpos[mj.qpos] = q0
+    model, data = arm.model, arm.data()
+    fid = arm.frame_id
+    K = np.array(sc.target.stiffness)
+    D = np.array(sc.target.damping)
+    k_ns = sc.nullspace_stiffness
+    n_dir = setup.direction
+    p_d = base.p + sc.reference.position * n_dir[:3]
+    R_d = base.R
+    tool = m.site("compliant_tool").id
+    body = m.site_bodyid[tool]
+    steps = int(round(duration / sc.control.sample_time))
+    f = 0.0
+    for _ in range(steps):
+        q, v = d.qpos[mj.qpos].copy(), d.qvel[mj.dof].copy()
+        J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)
+        oMf = data.oMf[fid]
+        e = np.concatenate([oMf.translation - p_d, pin.log3(oMf.rotation @ R_d.T)])
+        g = pin.computeGeneralizedGravity(model, data, q)
+        N = np.eye(7) - J.T @ np.linalg.pinv(J.T)
+        tau = J.T @ (-K * e - D * (J @ v)) + N @ (k_ns * (q0 - q) - 2 * math.sqrt(k_ns) * v) + g
+        d.ctrl[mj.joint_actuators] = tau
+        for _ in range(substeps):
+            mujoco.mj_kinematics(m, d)
+            mujoco.mj_comPos(m, d)
+            p = d.site_xpos[tool]
+            x = float(n_dir[:3] @ (p - base.p))
+            jac = np.zeros((3, m.nv))
+            mujoco.mj_jacSite(m, d, jac, None, tool)
+            xdot = float(n_dir[:3] @ (jac @ d.qvel))
+            f = 0.0
+            if x > contact.position:
+                f = -max(0.0, contact.stiffness * (x - contact.position) + contact.damping * xdot)
+            d.xfrc_applied[body, :3] = f * n_dir[:3]
+            d.xfrc_applied[body, 3:] = np.cross(p - d.xipos[body], f * n_dir[:3])
+            mujoco.mj_step(m, d)
+    return f
+
+
+def cpu(fn) -> float:
+    t0 = time.process_time()
+    fn()
+    return time.process_time() - t0
+
+
+def main() -> None:
+    sc = load_any(ROOT / "examples" / "arm_panda_surface.toml")
+    simulate_arm(sc, "impedance", duration=0.05)  # compile the law's core once
+    plain_loop(sc, 0.05)
+    ours = min(cpu(lambda: simulate_arm(sc, "impedance", duration=SIMULATED)) for _ in range(3))
+    plain = min(cpu(lambda: plain_loop(sc, SIMULATED)) for _ in range(3))
+    per_ours, per_plain = ours / SIMULATED, plain / SIMULATED
+    print(
+        f"compliant multibody run: {per_ours:6.3f} CPU s per simulated s "
+        f"({1 / per_ours:5.1f}x faster than real time)"
+    )
+    print(
+        f"plain Python loop:       {per_plain:6.3f} CPU s per simulated s "
+        f"({1 / per_plain:5.1f}x faster than real time)"
+    )
+    print(f"ratio (plain / compliant): {per_plain / per_ours:.1f}x")
+
+
+if __name__ == "__main__":
+    main()
