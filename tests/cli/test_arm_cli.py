@@ -170,3 +170,21 @@ def test_limits_per_axis_equal_the_1dof_limits_of_the_axis(tmp_path):
     # The Franka law's D = 2 sqrt(50) = 14.1 N m s/rad is past the wrist's upper edge.
     ((lo, hi),) = want.stable_intervals
     assert hi < 14.14
+
+
+def test_report_has_the_arm_section(tmp_path):
+    import re
+
+    ready = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785]
+    other = [0.0, -0.3, 0.0, -2.0, 0.0, 1.9, 0.785]
+    path = edited(tmp_path, "arm_panda_wrist.toml", {"arm.configurations": [ready, other]})
+    out_html = tmp_path / "r.html"
+    code, text, err = run("report", str(path), "--quick", "-o", str(out_html))
+    assert code == 0, err
+    page = out_html.read_text()
+    arm = page[page.index('<section id="arm">') : page.index("</section>", page.index('id="arm"'))]
+    assert "0.96 kg" in arm and "0.006627 kg m^2" in arm
+    # The ready pose (row 0) is unstable about rz at K = 50 (test_arm_examples).
+    assert re.search(r"Worst configuration: #0, q = \[0.000, -0.785", arm)
+    assert "axis rz (impedance)" in arm
+    assert page.index('id="arm"') < page.index('id="verdict-section"')

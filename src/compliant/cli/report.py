@@ -7,13 +7,36 @@ import os
 import tempfile
 from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 from rich.progress import BarColumn, Progress, TaskID, TextColumn, TimeElapsedColumn
 
 from compliant.cli.common import FileArg, UsageError, app, err, guarded, out
-from compliant.io.scenario import load
+from compliant.io.scenario import load_any
+from compliant.models.parameters import ParameterError, Scenario
+
+if TYPE_CHECKING:
+    from compliant.models.reduction import ArmScenario
+
+
+def _arm_report(arm: ArmScenario, quick: bool) -> tuple[Scenario, str]:
+    """The contact axis' 1-DOF scenario and the arm section's HTML."""
+    from dataclasses import replace
+
+    from compliant.analysis.arm import arm_properties
+    from compliant.analysis.workspace import workspace
+    from compliant.models.reduction import axis_scenarios
+    from compliant.report.arm_html import arm_section
+
+    name = arm.contact.name.lstrip("-")
+    one = axis_scenarios(arm)[name]
+    if isinstance(one, str):
+        raise ParameterError(f"report: the contact axis has no 1-DOF model: {one}")
+    if quick and arm.configurations.shape[0] > 200:
+        arm = replace(arm, configurations=arm.configurations[:200])
+    html = arm_section(arm_properties(arm), workspace(arm), arm.contact.name)
+    return one, html
 
 
 @contextlib.contextmanager
@@ -79,10 +102,15 @@ def report(
     from compliant.report.html import render_html
 
     _check_output(output)
-    sc = load(file)
+    loaded = load_any(file)
+    arm = ""
+    if isinstance(loaded, Scenario):
+        sc = loaded
+    else:  # an arm: its section, then the contact axis as a 1-DOF report
+        sc, arm = _arm_report(loaded, quick)
     with _bar() as progress:
         data = build_report(sc, quick=quick, progress=progress, source=file.name)
-        page = render_html(data, progress=progress)
+        page = render_html(data, progress=progress, arm_section=arm)
     _write_atomically(output, page)
     out.print(
         f"wrote {output} ({len(page.encode()) / 1024:.0f} KiB): recommendation "

@@ -87,10 +87,12 @@ def workspace_figure(wmap: WorkspaceMap) -> Figure:
         if not ms:
             ax.set_title(f"{name}: {wmap.reasons.get(name, 'not evaluated')}"[:40])
             continue
+        drawn = False
         for m in ms:
             v = m.stiffness_limit[m.valid]
             v = v[np.isfinite(v)]
             if v.size:
+                drawn = True
                 lo, hi = v.min(), v.max()
                 bins = np.geomspace(lo, hi * 1.0001, 25) if hi > lo else 5
                 ax.hist(
@@ -105,6 +107,9 @@ def workspace_figure(wmap: WorkspaceMap) -> Figure:
             frac = float(m.stable[m.valid].mean()) if m.valid.any() else 0.0
             ax.set_title(f"{name}: stable at the gains {100 * frac:.0f} %")
         ax.set_xlabel(f"largest stable K_e ({'N/m' if name in ('x', 'y', 'z') else 'N m/rad'})")
-        ax.legend()
+        if drawn:
+            ax.legend()
+        else:
+            ax.text(0.5, 0.5, "stable over 1..1e10", ha="center", transform=ax.transAxes)
     fig.suptitle(f"{wmap.scenario.name}: {wmap.reduction.q.shape[0]} configurations")
     return fig

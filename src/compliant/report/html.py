@@ -712,10 +712,12 @@ def figure_count(data: ReportData) -> int:
     return 4 + n + (1 if data.scenario.control.passivity_controller else 0)
 
 
-def render_html(data: ReportData, progress: Progress | None = None) -> str:
+def render_html(data: ReportData, progress: Progress | None = None, arm_section: str = "") -> str:
     """The report page (one string, UTF-8 HTML5, nothing external).
 
-    ``progress(step, done, total)`` is called before each figure is drawn.
+    ``progress(step, done, total)`` is called before each figure is drawn;
+    ``arm_section`` (an arm scenario's section, :mod:`compliant.report.arm_html`)
+    goes first.
     """
     figs = _Figures(progress, figure_count(data))
     sc = data.scenario
@@ -734,7 +736,7 @@ def render_html(data: ReportData, progress: Progress | None = None) -> str:
     if progress is not None:
         progress("page", figs.n, figs.total)
     toc = "".join(f'<a href="#{k}">{_e(t)}</a>' for k, t in SECTIONS)
-    sections = "".join(
+    sections = arm_section + "".join(
         f'<section id="{k}"><h2>{_e(t)}</h2>{body[k]}</section>' for k, t in SECTIONS
     )
     mode = "quick (coarse map)" if data.quick else "full"
