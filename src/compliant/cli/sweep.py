@@ -468,10 +468,9 @@ def limits(
 
     def run_one(scenario: Scenario) -> tuple[Any, Any]:
         arch = _architecture(scenario, architecture, None)
-        with open_executor(where) as ex:
-            res = find(
-                scenario, arch, param, lo, hi, sampled=sampled, passive=not no_passive, executor=ex
-            )
+        res = find(
+            scenario, arch, param, lo, hi, sampled=sampled, passive=not no_passive, executor=ex
+        )
         return arch, res
 
     def as_dict(arch: Any, res: Any) -> dict[str, Any]:
@@ -493,11 +492,12 @@ def limits(
         }
 
     loaded = load_any(file)
-    if not isinstance(loaded, Scenario):  # an arm: each axis' 1-DOF limits
-        limits_arm(loaded, parse_axes(axis), lambda one: as_dict(*run_one(one)), as_json)
-        return
-    scenario = loaded
-    arch, res = run_one(scenario)
+    with open_executor(where) as ex:  # one cluster for every axis of an arm
+        if not isinstance(loaded, Scenario):  # an arm: each axis' 1-DOF limits
+            limits_arm(loaded, parse_axes(axis), lambda one: as_dict(*run_one(one)), as_json)
+            return
+        scenario = loaded
+        arch, res = run_one(scenario)
     if as_json:
         print_json(as_dict(arch, res))
         return
