@@ -188,3 +188,20 @@ def test_report_has_the_arm_section(tmp_path):
     assert re.search(r"Worst configuration: #0, q = \[0.000, -0.785", arm)
     assert "axis rz (impedance)" in arm
     assert page.index('id="arm"') < page.index('id="verdict-section"')
+
+
+def test_sweep_on_an_arm_axis_equals_the_sweep_of_its_1dof_scenario(tmp_path):
+    from compliant.io.scenario import dumps
+    from compliant.models.reduction import axis_scenarios
+
+    path = edited(tmp_path, "arm_panda_surface.toml", {"arm.configurations": "random:2"})
+    grid = ("--x", "environment.stiffness=1e3:1e8:9:log", "--no-passive")
+    d = run_json("sweep", str(path), "--architecture", "impedance", *grid)
+    assert list(d["axes"]) == ["z"] and d["arm"]["contact_axis"] == "-z"
+    one = axis_scenarios(load_arm_scenario(path))["z"]
+    single = tmp_path / "z.toml"
+    single.write_text(dumps(one))
+    want = run_json("sweep", str(single), "--architecture", "impedance", *grid)
+    assert d["axes"]["z"] == want
+    code, _, err = run("sweep", str(single), "--axis", "z", *grid)
+    assert code == 2 and "--axis picks an arm's axis" in err

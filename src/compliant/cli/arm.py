@@ -560,3 +560,31 @@ def limits_arm(
             fmt(d["passive_intervals"]),
         )
     out.print(t)
+
+
+def one_axis(file: Path, axis: str | None) -> tuple[Scenario, tuple[ArmScenario, str] | None]:
+    """A 1-DOF scenario, or an arm's axis (default its contact axis) with the arm and axis."""
+    from compliant.io.scenario import load_any
+    from compliant.models.reduction import axis_scenarios
+
+    loaded = load_any(file)
+    if isinstance(loaded, Scenario):
+        if axis is not None:
+            raise UsageError("--axis picks an arm's axis; this is a 1-DOF scenario")
+        return loaded, None
+    name = AXES[loaded.contact.axis] if axis is None else axis
+    if name not in AXES:
+        raise UsageError(f"--axis {axis!r}: must be one of {', '.join(AXES)}")
+    one = axis_scenarios(loaded)[name]
+    if isinstance(one, str):
+        raise ParameterError(one)
+    return one, (loaded, name)
+
+
+def print_axes_json(arm: tuple[ArmScenario, str] | None, payload: dict[str, Any]) -> None:
+    """``payload`` as is (1-DOF), or as ``{"axes": {axis: payload}, "arm": ...}``."""
+    if arm is None:
+        print_json(payload)
+        return
+    sc, name = arm
+    print_json({"axes": {name: payload}, "arm": arm_header(sc)})

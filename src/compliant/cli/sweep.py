@@ -13,7 +13,7 @@ import typer
 from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 from rich.table import Table
 
-from compliant.cli.arm import AxisOpt, limits_arm, parse_axes
+from compliant.cli.arm import AxisOpt, limits_arm, one_axis, parse_axes, print_axes_json
 from compliant.cli.common import (
     FileArg,
     JsonOpt,
@@ -27,7 +27,7 @@ from compliant.cli.common import (
     staged,
 )
 from compliant.executor import LOCAL, open_executor, parse_scheduler
-from compliant.io.scenario import load, load_any
+from compliant.io.scenario import load_any
 from compliant.models.parameters import Architecture, Scenario
 
 if TYPE_CHECKING:
@@ -260,6 +260,14 @@ def sweep(
     ] = None,
     scheduler: SchedulerOpt = LOCAL,
     as_json: JsonOpt = False,
+    axis: Annotated[
+        str | None,
+        typer.Option(
+            "--axis",
+            help="Arm scenarios: the axis to map (default the contact axis).",
+            show_default=False,
+        ),
+    ] = None,
 ) -> None:
     """Stability and passivity map over one or two scenario keys (linear loop in contact)."""
     from compliant.analysis.maps import colgate_schenkel_line, stability_map
@@ -274,7 +282,7 @@ def sweep(
     where = parse_scheduler(scheduler)
     if preset is not None and preset not in PRESETS:
         raise UsageError(f"--preset {preset!r}: must be one of {', '.join(PRESETS)}")
-    scenario = load(file)
+    scenario, arm = one_axis(file, axis)  # an arm: that axis' 1-DOF scenario
     arch = _architecture(scenario, architecture, preset)
     ax, ay = _axes(scenario, x, y, preset)
     if simulate and not sampled:
@@ -293,7 +301,8 @@ def sweep(
                 _grid_csv(tmp / "map.csv", ax, ay, columns)
                 save_png(simulation_map_figure(sm, scenario.name), str(tmp / "map.png"))
         if as_json:
-            print_json(
+            print_axes_json(
+                arm,
                 {
                     "architecture": arch,
                     "time": "sampled",
@@ -302,7 +311,7 @@ def sweep(
                     "x": _axis_json(ax),
                     "y": _axis_json(ay),
                     **columns,
-                }
+                },
             )
             return
         _summary(
@@ -351,7 +360,8 @@ def sweep(
             _grid_csv(tmp / "map.csv", ax, ay, columns)
             save_png(stability_map_figure(m, scenario.name, reference), str(tmp / "map.png"))
     if as_json:
-        print_json(
+        print_axes_json(
+            arm,
             {
                 "architecture": arch,
                 "time": time,
@@ -361,7 +371,7 @@ def sweep(
                 "passive": m.passive,
                 m.value_name: m.value,
                 "passivity_method": m.passivity_method,
-            }
+            },
         )
         return
     _summary(
