@@ -175,9 +175,10 @@ def test_tune_refuses_infeasible_hardware():
 
 
 def test_ros2_export_round_trips_tuned_numbers():
+    """The export writes what `tune --for ros2-admittance` tuned (the law ros2 runs)."""
     code, text, err = run(
         "export",
-        str(EXAMPLES / "industrial_wrist.toml"),
+        str(EXAMPLES / "lesson_admittance.toml"),
         "--format",
         "ros2-admittance",
         "--axis",
@@ -185,9 +186,9 @@ def test_ros2_export_round_trips_tuned_numbers():
     )
     assert code == 0, err
     params = yaml.safe_load(text)["admittance_controller"]["ros__parameters"]["admittance"]
-    tuned = run_json(
-        "tune", str(EXAMPLES / "industrial_wrist.toml"), "--architecture", "admittance"
-    )["parameters"]
+    tuned = run_json("tune", str(EXAMPLES / "lesson_admittance.toml"), "--for", "ros2-admittance")[
+        "parameters"
+    ]
     assert params["selected_axes"] == [False, False, True, False, False, False]
     m, k, z = params["mass"][2], params["stiffness"][2], params["damping_ratio"][2]
     assert m == pytest.approx(tuned["mass"], rel=1e-12)
@@ -204,12 +205,20 @@ def test_franka_export_refuses_stiffness_outside_its_range():
     assert code == 2 and "[0, 400]" in err and out == ""
 
 
-def test_ros2_export_refuses_damping_with_zero_stiffness():
-    # Hand-guiding tunes K_d = 0 with D_d > 0: no damping ratio can express it.
-    code, out, err = run(
+def test_ros2_export_of_zero_stiffness_damping_is_joint_damping():
+    # Hand-guiding tunes K_d = 0 with D_d > 0: no damping ratio expresses it (ros2 forms
+    # D = zeta 2 sqrt(M K) = 0); joint_damping = D / M does, on one axis, with a note.
+    code, text, err = run(
         "export", str(EXAMPLES / "hand_guiding.toml"), "--format", "ros2-admittance"
     )
-    assert code == 2 and "stiffness" in err.lower() and out == ""
+    assert code == 0, err
+    adm = yaml.safe_load(text)["admittance_controller"]["ros__parameters"]["admittance"]
+    tuned = run_json("tune", str(EXAMPLES / "hand_guiding.toml"), "--for", "ros2-admittance")
+    p = tuned["parameters"]
+    assert p["stiffness"] == 0.0 and p["damping"] > 0.0
+    assert adm["joint_damping"] == pytest.approx(p["damping"] / p["mass"], rel=1e-12)
+    assert adm["damping_ratio"] == [0.0] * 6
+    assert "# stiffness 0 with damping" in text and "joint_damping = D / M" in text
 
 
 def test_franka_export_and_json_export():
@@ -220,8 +229,16 @@ def test_franka_export_and_json_export():
         "parameters"
     ]
     assert data["parameters"]["translational_stiffness"] == pytest.approx(tuned["stiffness"])
-    # franka_ros applies D = 2 sqrt(K) (critical for 1 kg): true ratio 1/sqrt(M_r) with 5 kg.
-    assert data["applied"]["damping_ratio"] == pytest.approx(1 / math.sqrt(5.0), rel=1e-9)
+    # franka_ros applies D = 2 sqrt(K) (critical for 1 kg): on the apparent 5 kg with the
+    # robot's own 2 N s/m the ratio is (2 sqrt(K) + 2) / (2 sqrt(5 K)), 1/sqrt(5) without it.
+    K = tuned["stiffness"]
+    assert data["applied"]["damping_ratio"] == pytest.approx(
+        (2 * math.sqrt(K) + 2.0) / (2 * math.sqrt(5.0 * K)), rel=1e-9
+    )
+    # The written gains carry the tuned ratio on the apparent mass (tune's constraint).
+    ratio = run_json("tune", str(EXAMPLES / "lesson.toml"), "--for", "franka-impedance")
+    (zeta,) = [c["value"] for c in ratio["constraints"] if c["name"] == "damping ratio"]
+    assert data["gains"]["damping_ratio"] == pytest.approx(zeta, rel=1e-9)
     code, text, err = run("export", str(EXAMPLES / "cobot_surface.toml"), "--format", "json")
     assert code == 0, err
     assert json.loads(text)

@@ -125,25 +125,34 @@ def one_period_map(
     D_e: float,
     T: float,
     step: np.ndarray | None = None,
+    delay: int = 0,
 ) -> np.ndarray:
-    """The loop's one-period map on ``[x, v, wrench, joint_pos, joint_vel]``.
+    """The loop's one-period map on ``[x, v, wrench, joint_pos, joint_vel, queue]``.
 
     Linear contact ``f = -K_e x - D_e v`` (surface and reference at 0): the
     loop is linear, so each column is one period from a unit state. ``step``:
-    :func:`linear_step_matrix` when already computed.
+    :func:`linear_step_matrix` when already computed. ``delay``: whole periods
+    between the controller's write and the servo applying it (the hardware's
+    latency); ``queue`` holds the ``delay`` commands ``(x_c, v_c)`` in flight,
+    newest first.
     """
     E = linear_step_matrix(robot, K_e, D_e, T) if step is None else step
+    n = 5 + 2 * delay
     cols = []
-    for i in range(5):
-        s = np.zeros(5)
+    for i in range(n):
+        s = np.zeros(n)
         s[i] = 1.0
         rule = Ros2AxisRule(
             **rule_params, wrench=s[2], joint_pos=s[3], joint_vel=s[4], admittance_velocity=s[4]
         )
         x, v = s[0], s[1]
-        x_c, v_c = robot.servo_inputs(*rule.update(x, -K_e * x - D_e * v, 0.0, 0.0, T))
-        x1, v1, _, _ = E @ np.array([x, v, x_c, v_c])
-        cols.append([x1, v1, rule.wrench, rule.joint_pos, rule.joint_vel])
+        command = list(robot.servo_inputs(*rule.update(x, -K_e * x - D_e * v, 0.0, 0.0, T)))
+        queue = list(s[5:])
+        applied = queue[-2:] if delay else command
+        x1, v1, _, _ = E @ np.array([x, v, *applied])
+        cols.append(
+            [x1, v1, rule.wrench, rule.joint_pos, rule.joint_vel, *(command + queue)[: 2 * delay]]
+        )
     return np.array(cols).T
 
 
@@ -154,8 +163,9 @@ def spectral_radius(
     D_e: float,
     T: float,
     step: np.ndarray | None = None,
+    delay: int = 0,
 ) -> float:
-    A = one_period_map(robot, rule_params, K_e, D_e, T, step)
+    A = one_period_map(robot, rule_params, K_e, D_e, T, step, delay)
     return float(np.max(np.abs(np.linalg.eigvals(A))))
 
 

@@ -42,7 +42,9 @@ from compliant.io.export import (
     filter_coefficient,
     franka_impedance,
     ros2_admittance,
+    ros2_applied,
     ros2_integrator_stable,
+    ros2_notes,
     to_json_export,
     to_yaml,
 )
@@ -242,7 +244,6 @@ def test_ros2_leaf_tables_cover_the_definition(definition):
 
 def test_ros2_complete_export_satisfies_definition(definition):
     robot = {
-        "command_interfaces": ["position"],
         "state_interfaces": ["position", "velocity"],
         "chainable_command_interfaces": ["position", "velocity"],
         "kinematics": {
@@ -284,7 +285,7 @@ def test_ros2_default_export_is_the_tuning_only():
 
 
 def test_ros2_complete_lists_missing_keys():
-    with pytest.raises(ValueError, match=r"no default for: joints, command_interfaces") as error:
+    with pytest.raises(ValueError, match=r"no default for: joints, state_interfaces") as error:
         ros2_admittance(gains(), complete=True)
     assert not isinstance(error.value, ExportError)  # a caller's omission, not the law
 
@@ -316,6 +317,53 @@ def test_ros2_damping_ratio_round_trip():
         ]
         zeta, m, k = (admittance[key][1] for key in ("damping_ratio", "mass", "stiffness"))
         assert zeta * 2.0 * math.sqrt(m * k) == pytest.approx(D, rel=1e-12, abs=0.0)
+
+
+def test_ros2_zero_stiffness_damping_is_joint_damping():
+    """K = 0, D > 0: written as joint_damping = D / M, which the rule applies exactly.
+
+    Stepping the independent transcription of AdmittanceRule (tests/controllers/
+    ros2_reference.py) with those numbers gives semi-implicit Euler of M a = F - D v.
+    """
+    from tests.controllers.ros2_reference import Ros2AxisRule
+
+    M, D, T = 2.0, 5.0, 0.002
+    g = gains(mass=M, damping=D, stiffness=0.0, sample_time=T, force_filter_cutoff_hz=0.0)
+    params = ros2_admittance(g, "z")["admittance_controller"]["ros__parameters"]
+    adm = params["admittance"]
+    assert adm["joint_damping"] == pytest.approx(D / M, rel=1e-15)
+    assert adm["damping_ratio"] == [0.0] * 6 and adm["stiffness"] == [0.0] * 6
+    (note,) = [n for n in ros2_notes(g, "z") if "joint_damping =" in n]
+    assert "D / M = 2.5 1/s" in note and "every joint" in note
+    rule = Ros2AxisRule(
+        mass=adm["mass"][2],
+        damping_ratio=adm["damping_ratio"][2],
+        stiffness=adm["stiffness"][2],
+        joint_damping=adm["joint_damping"],
+        filter_coefficient=params["ft_sensor"]["filter_coefficient"],
+    )
+    p = v = 0.0
+    for F in (3.0, -1.0, 0.5, 0.0, 2.0):
+        x_cmd, v_cmd = rule.update(0.0, F, 0.0, 0.0, T)
+        v += T * (F - D * v) / M
+        p += T * v
+        assert (x_cmd, v_cmd) == pytest.approx((p, v), rel=1e-14, abs=1e-18)
+    assert ros2_applied(params, "z")["damping"] == pytest.approx(D, rel=1e-15)
+
+
+@pytest.mark.parametrize(
+    ("velocity_command", "interfaces"), [(True, ["position", "velocity"]), (False, ["position"])]
+)
+def test_ros2_writes_command_interfaces_joint_damping_and_filter(velocity_command, interfaces):
+    params = ros2_admittance(gains(), "z", velocity_command=velocity_command)[
+        "admittance_controller"
+    ]["ros__parameters"]
+    assert params["command_interfaces"] == interfaces
+    assert params["admittance"]["joint_damping"] == 0.0  # not the definition's default 5
+    assert params["ft_sensor"]["filter_coefficient"] == filter_coefficient(20.0, 0.002)
+    assert ros2_applied(params, "z")["velocity_command"] is velocity_command
+    with pytest.raises(ValueError, match=r"command_interfaces is written from the gains"):
+        ros2_admittance(gains(), robot={"command_interfaces": ["position"]})
 
 
 def test_ros2_zero_stiffness_and_damping_is_a_pure_mass():
@@ -445,7 +493,6 @@ def test_integrator_matrix_is_the_controllers_loop():
 @pytest.mark.parametrize(
     ("overrides", "message"),
     [
-        ({"stiffness": 0.0, "damping": 5.0}, r"damping 5\.0 with stiffness 0 cannot be expressed"),
         ({"mass": 5e-5}, r"mass 5e-05 is outside admittance\.mass element_bounds"),
         ({"mass": 2e6}, r"mass 2000000\.0 is outside admittance\.mass element_bounds"),
         ({"stiffness": 2e8, "sample_time": 1e-6}, r"stiffness 2.*element_bounds"),
@@ -504,6 +551,22 @@ def test_franka_warns_damping_and_names_the_needed_damping():
     assert "2*sqrt(K) = 20" in damping_warning
     assert "needs damping 40" in damping_warning
     assert "true damping ratio with the robot's mass 3: 0.57735" in damping_warning
+
+
+def test_franka_gains_have_the_tuned_ratio_on_the_apparent_mass():
+    """The written damping gives the tuned ratio (D + D_r) / (2 sqrt(M_r K)) on M_r;
+    the unmodified example's 2 sqrt(K) gives (2 sqrt(K) + D_r) / (2 sqrt(M_r K))."""
+    K, M_r, D_r, D = 150.0, 4.5, 3.0, 45.0
+    out = franka_impedance(
+        gains(stiffness=K, damping=D, robot_mass=M_r, robot_damping=D_r, sample_time=1e-3), "y"
+    )
+    assert out["gains"]["translational_stiffness"] == K
+    assert out["gains"]["translational_damping"] == D
+    assert out["gains"]["damping_ratio"] == pytest.approx((D + D_r) / (2 * math.sqrt(M_r * K)))
+    assert out["applied"]["damping_ratio"] == pytest.approx(
+        (2 * math.sqrt(K) + D_r) / (2 * math.sqrt(M_r * K))
+    )
+    assert out["tuned"]["damping_ratio"] == out["gains"]["damping_ratio"]
 
 
 def test_franka_no_warning_when_the_law_is_the_controllers():
@@ -653,7 +716,6 @@ def test_random_gains_give_valid_yaml_or_a_clean_export_error(definition, g, axi
     inexpressible = (
         not ROS2_MASS_BOUNDS[0] <= M <= ROS2_MASS_BOUNDS[1]
         or K > ROS2_STIFFNESS_BOUNDS[1]
-        or (K == 0.0 and D > 0.0)
         or K * T * T / M + 2.0 * D * T / M >= 4.0
     )
     try:
@@ -670,6 +732,8 @@ def test_random_gains_give_valid_yaml_or_a_clean_export_error(definition, g, axi
     i = AXES.index(axis)
     admittance = params["admittance"]
     zeta, m, k = (admittance[key][i] for key in ("damping_ratio", "mass", "stiffness"))
-    assert zeta * 2.0 * math.sqrt(m * k) == pytest.approx(D, rel=1e-12, abs=0.0)
+    # ros2's damping: the ratio's 2 zeta sqrt(M K) plus M * joint_damping (one axis).
+    applied = zeta * 2.0 * math.sqrt(m * k) + m * admittance["joint_damping"]
+    assert applied == pytest.approx(D, rel=1e-12, abs=0.0)
     alpha = params["ft_sensor"]["filter_coefficient"]
     assert 0.0 < alpha <= 1.0

@@ -206,16 +206,23 @@ def _suggestions(sc: Scenario, cands: dict[Architecture, TuneResult]) -> list[st
 
 
 def choose(
-    sc: Scenario, zeta: float = 1.0, progress: Callable[[str], None] | None = None
+    sc: Scenario,
+    zeta: float = 1.0,
+    progress: Callable[[str], None] | None = None,
+    target: str | None = None,
 ) -> Choice:
-    """Recommend an architecture for ``sc``; see the module docstring."""
+    """Recommend an architecture for ``sc``; see the module docstring.
+
+    ``target``: an export target whose architecture is tuned with the law that
+    controller runs (:func:`compliant.choose.tune.tune`).
+    """
     flow = decision_flow(sc)
     cands: dict[Architecture, TuneResult] = {}
     with single_threaded_blas():
         for arch in CANDIDATES:
             if progress is not None:
                 progress(arch.value)
-            cands[arch] = tune(sc, arch, zeta)
+            cands[arch] = tune(sc, arch, zeta, target)
     working = [a for a, t in cands.items() if t.feasible and t.satisfied]
 
     def robustness(a: Architecture) -> float:

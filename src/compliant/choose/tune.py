@@ -19,6 +19,11 @@ possible, then the lightest mass); for the hybrid the duty cycle (share of
 admittance, which brings its accuracy) is tried from high to low. The first
 candidate meeting every constraint wins; the constraint that forced the
 change from the request is reported as binding.
+
+``target`` (an export format name, ``--for``) fixes the law to what that
+controller runs before tuning (:func:`compliant.choose.targets.target_law`),
+for the architecture that controller runs; other architectures are tuned as
+the scenario says.
 """
 
 from __future__ import annotations
@@ -35,6 +40,7 @@ from compliant.choose.evaluate import (
     force_budget,
     rendered_mass,
 )
+from compliant.choose.targets import check_target, target_law
 from compliant.models.parameters import Architecture, Scenario, Target
 
 K_SCALES = (1.0, 0.7, 0.5, 0.35, 0.25, 0.15, 0.1, 0.05, 0.02, 0.01)
@@ -279,9 +285,17 @@ def with_target(
     return sc.replace(**changes)
 
 
-def tune(sc: Scenario, arch: Architecture | str, zeta: float = 1.0) -> TuneResult:
-    """Tune ``arch`` on ``sc``; infeasible hardware is refused with its reason."""
+def tune(
+    sc: Scenario, arch: Architecture | str, zeta: float = 1.0, target: str | None = None
+) -> TuneResult:
+    """Tune ``arch`` on ``sc``; infeasible hardware is refused with its reason.
+
+    ``target``: an export target (``"ros2-admittance"``, ``"franka-impedance"``);
+    when it runs ``arch``, the law it runs is tuned (module docstring).
+    """
     arch = Architecture(arch)
+    if target is not None and check_target(target) is arch:
+        sc = target_law(sc, target)
     why = sc.check_architecture(arch if arch is not Architecture.HYBRID else arch)
     if arch is Architecture.HYBRID and why is not None and sc.control.hybrid_duty is None:
         why = sc.replace(**{"control.hybrid_duty": 0.5}).check_architecture(arch)

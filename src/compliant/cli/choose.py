@@ -24,6 +24,14 @@ from compliant.cli.common import (
 from compliant.io.scenario import dumps, load_any
 from compliant.models.parameters import Architecture, ParameterError, Scenario
 
+ForOpt = Annotated[
+    str | None,
+    typer.Option(
+        "--for",
+        help="Target controller whose law is tuned: ros2-admittance | franka-impedance.",
+    ),
+]
+
 
 def _progress() -> Progress:
     # Only on a terminal: piped or captured stderr keeps its one-line contract.
@@ -52,14 +60,18 @@ def _fmt(v: Any, spec: str = ".4g") -> str:
 def choose(
     file: FileArg,
     zeta: Annotated[float, typer.Option(help="Minimum damping ratio of the rendered law.")] = 1.0,
+    target: ForOpt = None,
     as_json: JsonOpt = False,
     axis: AxisOpt = None,
 ) -> None:
     """Impedance, admittance, hybrid or none: the verdict with quantified reasons."""
     from compliant.choose.recommend import choose as run
+    from compliant.choose.targets import check_target
 
     if not (math.isfinite(zeta) and zeta > 0):
         raise UsageError(f"--zeta {zeta!r}: must be a finite number > 0")
+    if target is not None:
+        check_target(target)
     loaded = load_any(file)
     if not isinstance(loaded, Scenario):  # an arm: a verdict per axis and for the arm
         choose_arm(loaded, parse_axes(axis), zeta, as_json)
@@ -67,7 +79,12 @@ def choose(
     sc = loaded
     with _progress() as bar:
         task = bar.add_task("tuning", total=None)
-        choice = run(sc, zeta, progress=lambda a: bar.update(task, description=f"tuning {a}"))
+        choice = run(
+            sc,
+            zeta,
+            progress=lambda a: bar.update(task, description=f"tuning {a}"),
+            target=target,
+        )
     if as_json:
         print_json(choice.to_dict())
         return
@@ -137,8 +154,12 @@ def _architecture(name: str) -> Architecture:
 @guarded
 def tune(
     file: FileArg,
-    architecture: Annotated[str, typer.Option(help="impedance | admittance | hybrid")],
+    architecture: Annotated[
+        str | None,
+        typer.Option(help="impedance | admittance | hybrid (default: the --for target's)"),
+    ] = None,
     zeta: Annotated[float, typer.Option(help="Minimum damping ratio.")] = 1.0,
+    target: ForOpt = None,
     out_file: Annotated[
         Path | None, typer.Option("--out", help="Write the tuned, complete scenario (TOML) here.")
     ] = None,
@@ -146,9 +167,15 @@ def tune(
     axis: AxisOpt = None,
 ) -> None:
     """Tune M_d, D_d, K_d (and the hybrid duty): every constraint, the binding one, margins."""
+    from compliant.choose.targets import check_target
     from compliant.choose.tune import tune as run
 
-    arch = _architecture(architecture)
+    if architecture is None and target is None:
+        raise UsageError("--architecture: missing (or give --for a target controller)")
+    arch = None if architecture is None else _architecture(architecture)
+    if target is not None:
+        arch = check_target(target, arch)
+    assert arch is not None
     if not (math.isfinite(zeta) and zeta > 0):
         raise UsageError(f"--zeta {zeta!r}: must be a finite number > 0")
     loaded = load_any(file)
@@ -169,10 +196,11 @@ def tune(
         raise ParameterError(why)
     with _progress() as bar:
         bar.add_task(f"tuning {arch.value}", total=None)
-        result = run(sc, arch, zeta)
+        result = run(sc, arch, zeta, target)
     if out_file is not None:
         text = dumps(result.scenario)
-        out_file.write_text(f"# tuned by `compliant tune` for {arch.value} control\n" + text)
+        what = f"{arch.value} control" + (f", the law {target} runs" if target else "")
+        out_file.write_text(f"# tuned by `compliant tune` for {what}\n" + text)
     if as_json:
         print_json(result.to_dict())
         return
@@ -222,9 +250,10 @@ def export(
 ) -> None:
     """Tuned parameters in the form the target controller expects."""
     from compliant.choose.recommend import choose as run_choose
+    from compliant.choose.targets import verified_export_text
     from compliant.choose.tune import tune as run
     from compliant.io.export import ExportError
-    from compliant.io.snippets import FORMATS, export_text
+    from compliant.io.snippets import FORMATS
 
     if fmt not in FORMATS:
         raise UsageError(f"--format {fmt!r}: must be one of {', '.join(FORMATS)}")
@@ -249,9 +278,10 @@ def export(
         why = sc.check_architecture(arch)
         if why is not None:
             raise ParameterError(f"{fmt}: {why}")
-        result = run(sc, arch)
+        # The numbers are tuned for the law this controller runs.
+        result = run(sc, arch, target=fmt)
     try:
-        text = export_text(fmt, sc, result, axis)
+        text = verified_export_text(fmt, sc, result, axis)
     except ExportError as e:
         raise ParameterError(f"{fmt}: {e}") from None
     if out_file is None:

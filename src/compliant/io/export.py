@@ -76,6 +76,7 @@ _GAIN_RANGES: dict[str, tuple[float, bool, str]] = {
     "damping": (0.0, True, "N s/m"),
     "stiffness": (0.0, True, "N/m"),
     "robot_mass": (0.0, False, "kg"),
+    "robot_damping": (0.0, True, "N s/m"),
     "sample_time": (0.0, False, "s"),
     "force_filter_cutoff_hz": (0.0, True, "Hz"),
 }
@@ -108,6 +109,9 @@ class AxisGains:
     force_filter_cutoff_hz : float, optional
         Cutoff of the first-order force low-pass in Hz, ``0 <= f_c < 1/(2 T_s)``;
         ``0`` (default) means no filter.
+    robot_damping : float, optional
+        The robot's own damping ``D_r`` along the axis in N s/m, ``>= 0``
+        (default 0); a PD impedance law adds it to its gain.
 
     Raises
     ------
@@ -128,6 +132,7 @@ class AxisGains:
     robot_mass: float
     sample_time: float
     force_filter_cutoff_hz: float = 0.0
+    robot_damping: float = 0.0
 
     def __post_init__(self) -> None:
         for field in fields(self):
@@ -199,7 +204,6 @@ _ROS2_OTHER_GROUP_MASS = 1.0
 ROS2_ROBOT_LEAVES: dict[str, tuple[str, bool, int | None]] = {
     "joints": ("string_array", True, None),
     "command_joints": ("string_array", False, None),
-    "command_interfaces": ("string_array", True, None),
     "state_interfaces": ("string_array", True, None),
     "chainable_command_interfaces": ("string_array", True, None),
     "kinematics.plugin_name": ("string", True, None),
@@ -217,8 +221,11 @@ ROS2_ROBOT_LEAVES: dict[str, tuple[str, bool, int | None]] = {
     "enable_parameter_update_without_reactivation": ("bool", False, None),
 }
 
-#: Leaves ros2_admittance writes from the gains (never taken from the caller).
+#: Leaves ros2_admittance writes from the gains and the law (never taken from the
+#: caller): the command interfaces decide whether the servo sees the admittance
+#: velocity, so they are part of the law that was verified.
 ROS2_TUNING_LEAVES: tuple[str, ...] = (
+    "command_interfaces",
     "ft_sensor.filter_coefficient",
     "admittance.selected_axes",
     "admittance.mass",
@@ -320,8 +327,50 @@ def ros2_integrator_stable(mass: float, damping: float, stiffness: float, T_s: f
     return p + 2.0 * q < 4.0
 
 
-def _ros2_tuning(gains: AxisGains, index: int) -> dict[str, Any]:
-    """The admittance/ft_sensor leaves for one selected axis, or ExportError."""
+def ros2_command_interfaces(velocity_command: bool) -> list[str]:
+    """``command_interfaces`` of the export: position, and velocity when the servo takes it.
+
+    ``AdmittanceController::write_state_to_hardware`` (admittance_controller.cpp)
+    writes the commanded velocity (reference velocity plus admittance velocity)
+    only where the velocity interface is claimed: a position-only servo never
+    sees it (``robot.position_loop.velocity_command = false``).
+    """
+    return ["position", "velocity"] if velocity_command else ["position"]
+
+
+@dataclass(frozen=True)
+class Ros2Axis:
+    """The admittance controller's numbers for one selected axis.
+
+    Attributes
+    ----------
+    mass, damping_ratio, stiffness : float
+        ``admittance.mass``, ``admittance.damping_ratio``, ``admittance.stiffness``
+        of the axis.
+    joint_damping : float
+        ``admittance.joint_damping`` (1/s) the axis needs: 0, or ``D/M`` where
+        the stiffness is 0 and damping is wanted.
+    notes : tuple of str
+        What the reader of the file must know about this axis.
+    """
+
+    mass: float
+    damping_ratio: float
+    stiffness: float
+    joint_damping: float
+    notes: tuple[str, ...] = ()
+
+
+def ros2_axis(gains: AxisGains) -> Ros2Axis:
+    """The controller's numbers for one tuned axis, or :class:`ExportError`.
+
+    ``AdmittanceRule::apply_parameters_update`` (admittance_rule_impl.hpp, lines
+    131-136 at 033cc03d) forms ``D = damping_ratio * 2 * sqrt(M K)``: with
+    ``K = 0`` no ratio gives damping. ``calculate_admittance_rule`` (lines
+    285-290) then subtracts ``joint_damping * joint_vel`` from each joint
+    acceleration, so on an axis whose joint is that axis ``M a = F - M b v``:
+    ``joint_damping = D / M`` renders the damping ``D`` exactly.
+    """
     M, D, K, T_s = gains.mass, gains.damping, gains.stiffness, gains.sample_time
     lo, hi = ROS2_MASS_BOUNDS
     if not lo <= M <= hi:
@@ -335,40 +384,93 @@ def _ros2_tuning(gains: AxisGains, index: int) -> dict[str, Any]:
             f"stiffness {K!r} is outside admittance.stiffness element_bounds [{lo:g}, {hi:g}] "
             "of the ros2 admittance controller"
         )
-    # admittance_rule_impl.hpp, AdmittanceRule::apply_parameters_update():
-    #   damping[i] = damping_ratio[i] * 2 * sqrt(mass[i] * stiffness[i])
-    # so with K = 0 the controller applies no damping whatever the ratio.
-    if K == 0.0 and D > 0.0:
-        raise ExportError(
-            f"damping {D!r} with stiffness 0 cannot be expressed: the ros2 admittance "
-            "controller forms D = damping_ratio * 2 * sqrt(M * K), so zeta = D / (2 sqrt(M K)) "
-            "is undefined and the applied damping would be 0"
-        )
     if not ros2_integrator_stable(M, D, K, T_s):
         raise ExportError(
             f"the controller's semi-implicit Euler integration at T_s = {T_s!r} s is unstable "
             f"for M = {M!r}, D = {D!r}, K = {K!r}: needs K T_s^2 / M + 2 D T_s / M < 4, got "
             f"{K * T_s * T_s / M + 2.0 * D * T_s / M:.6g}"
         )
+    if K == 0.0 and D > 0.0:
+        b = D / M
+        note = (
+            f"stiffness 0 with damping {D:.6g}: damping_ratio cannot express it (the "
+            "controller forms D = damping_ratio * 2 * sqrt(M * K) = 0), so it is written as "
+            f"admittance.joint_damping = D / M = {b:.6g} 1/s; exact on one axis driven by "
+            "one joint, on an arm it damps every joint velocity at that rate"
+        )
+        return Ros2Axis(M, 0.0, K, b, (note,))
     zeta = _damping_ratio(M, D, K)
+    return Ros2Axis(M, 0.0 if zeta is None else zeta, K, 0.0)
+
+
+def _ros2_tuning(gains: AxisGains, index: int, velocity_command: bool) -> dict[str, Any]:
+    """The tuning leaves for one selected axis, or ExportError.
+
+    Built from per-axis :class:`Ros2Axis` values so that more selected axes are
+    one list entry each.
+    """
+    ax = ros2_axis(gains)
     group = range(3, 6) if index >= 3 else range(3)
     # Same mass on all axes of the selected group: the rule applies mass_inv in the
     # base frame but masks forces in the control frame, so an isotropic group mass
     # keeps the selected axis exact for any control-frame rotation.
-    mass = [M if i in group else _ROS2_OTHER_GROUP_MASS for i in range(6)]
+    mass = [ax.mass if i in group else _ROS2_OTHER_GROUP_MASS for i in range(6)]
     return {
+        "command_interfaces": ros2_command_interfaces(velocity_command),
         "ft_sensor": {
-            "filter_coefficient": filter_coefficient(gains.force_filter_cutoff_hz, T_s),
+            "filter_coefficient": filter_coefficient(
+                gains.force_filter_cutoff_hz, gains.sample_time
+            ),
         },
         "admittance": {
             "selected_axes": [i == index for i in range(6)],
             "mass": mass,
-            "damping_ratio": [zeta if i == index and zeta is not None else 0.0 for i in range(6)],
-            "stiffness": [K if i == index else 0.0 for i in range(6)],
-            # The rule subtracts joint_damping * joint_vel from every joint acceleration
-            # (default 5): extra damping the tuned law does not have.
-            "joint_damping": 0.0,
+            "damping_ratio": [ax.damping_ratio if i == index else 0.0 for i in range(6)],
+            "stiffness": [ax.stiffness if i == index else 0.0 for i in range(6)],
+            # Written explicitly: the default (5 1/s) is damping the tuned law does not have.
+            "joint_damping": ax.joint_damping,
         },
+    }
+
+
+def ros2_notes(gains: AxisGains, axis: str = "z", velocity_command: bool = True) -> list[str]:
+    """What the ros2 export assumes, one sentence each (the file's header, the JSON)."""
+    ax = ros2_axis(gains)
+    notes = [
+        "force sign: the controller reads the F/T wrench as the force on the robot (f_ext, "
+        f"positive along +{axis} of control.frame.id); no parameter flips it",
+        "law: M a = F_filtered - D v_a - K (x_measured - x_reference), then "
+        "a -= joint_damping * v_a, semi-implicit Euler at the update period "
+        f"{gains.sample_time:g} s; command = reference + offset",
+        "command_interfaces "
+        + (
+            "[position, velocity]: the servo receives the admittance velocity"
+            if velocity_command
+            else "[position]: the servo never receives the admittance velocity"
+        ),
+    ]
+    return notes + list(ax.notes)
+
+
+def ros2_applied(params: Mapping[str, Any], axis: str = "z") -> dict[str, Any]:
+    """The law the controller will run on ``axis``, recomputed from its parameters.
+
+    ``params`` is the ``ros__parameters`` mapping (as written or read back).
+    Returns SI numbers: ``mass``, ``damping`` (``damping_ratio * 2 sqrt(M K)`` plus
+    ``M * joint_damping``, the one-axis equivalent), ``stiffness``,
+    ``filter_coefficient`` and ``velocity_command`` (velocity interface claimed).
+    """
+    i = _axis_index(axis)
+    adm = params["admittance"]
+    M, K, zeta = adm["mass"][i], adm["stiffness"][i], adm["damping_ratio"][i]
+    b = adm.get("joint_damping", 5.0)  # the definition's default
+    alpha = params.get("ft_sensor", {}).get("filter_coefficient", 0.05)
+    return {
+        "mass": M,
+        "damping": zeta * 2.0 * math.sqrt(M * K) + M * b,
+        "stiffness": K,
+        "filter_coefficient": alpha,
+        "velocity_command": "velocity" in params.get("command_interfaces", []),
     }
 
 
@@ -423,26 +525,34 @@ def ros2_admittance(
     robot: Mapping[str, Any] | None = None,
     controller_name: str = "admittance_controller",
     complete: bool = False,
+    velocity_command: bool = True,
 ) -> dict[str, Any]:
     """Parameters of the ros2_controllers admittance controller for one tuned axis.
 
-    The controller integrates ``M a = F - D v - K x`` on the Cartesian offset from the
-    reference (``admittance_rule_impl.hpp``), where ``F`` is the F/T sensor's wrench,
-    gravity-compensated and filtered, **read as the force on the robot** (``f_ext``):
-    no sign is flipped between ``ft_sensor.name``'s interfaces and the rule. ``K`` and
-    ``D`` act in ``control.frame.id``, the selected axis is an axis of that frame.
+    The controller integrates ``M a = F - D v_a - K (x_measured - x_reference)``,
+    then ``a -= joint_damping v_a``, by semi-implicit Euler on the offset ``p_a``
+    from the reference, and commands ``reference + p_a`` (``admittance_rule_impl.hpp``,
+    ``calculate_admittance_rule`` and ``update``; compliant's law
+    ``control.admittance_spring = "measured"`` with ``semi-implicit-euler``). ``F``
+    is the F/T sensor's wrench, gravity-compensated and filtered, **read as the force
+    on the robot** (``f_ext``): no sign is flipped between ``ft_sensor.name``'s
+    interfaces and the rule. ``K`` and ``D`` act in ``control.frame.id``, the selected
+    axis is an axis of that frame. The stability of that law on the scenario's plant
+    is checked by :mod:`compliant.choose.targets`, not here.
 
     What is written:
 
+    - ``command_interfaces``: :func:`ros2_command_interfaces` of ``velocity_command``.
     - ``admittance.selected_axes``: only ``axis`` true.
     - ``admittance.mass``: ``M_d`` on the three axes of the selected group
       (translational or rotational), 1.0 on the other group.
     - ``admittance.stiffness``: ``K_d`` on ``axis``, 0 elsewhere.
     - ``admittance.damping_ratio``: ``zeta = D_d / (2 sqrt(M_d K_d))`` on ``axis``
       (the controller forms ``D = zeta 2 sqrt(M K)``), 0 elsewhere; ``0`` when
-      ``K_d = D_d = 0``. Unselected axes thus get no force, stiffness or damping.
-    - ``admittance.joint_damping = 0``: the rule subtracts ``joint_damping * q'`` from
-      the joint accelerations (default 5), which the tuned law does not contain.
+      ``K_d = 0``. Unselected axes thus get no force, stiffness or damping.
+    - ``admittance.joint_damping``: 0 (the rule subtracts ``joint_damping * q'`` from
+      the joint accelerations, default 5, which the tuned law does not contain), or
+      ``D_d / M_d`` when ``K_d = 0`` and ``D_d > 0`` (:func:`ros2_axis`).
     - ``ft_sensor.filter_coefficient``: :func:`filter_coefficient` of
       ``force_filter_cutoff_hz`` (1.0, i.e. no filtering, when it is 0).
 
@@ -471,6 +581,8 @@ def ros2_admittance(
     complete : bool, optional
         If true, every key the definition gives no default for (but
         ``robot_description``) must be supplied, else a ``ValueError`` lists them.
+    velocity_command : bool, optional
+        Whether the servo takes the commanded velocity (default True).
 
     Returns
     -------
@@ -481,8 +593,7 @@ def ros2_admittance(
     Raises
     ------
     ExportError
-        ``K_d = 0`` with ``D_d > 0`` (``zeta`` undefined, the controller would apply no
-        damping); ``M_d`` or ``K_d`` outside the definition's ``element_bounds``; the
+        ``M_d`` or ``K_d`` outside the definition's ``element_bounds``; the
         controller's semi-implicit Euler integration unstable at ``T_s``
         (:func:`ros2_integrator_stable`).
     ValueError
@@ -526,7 +637,7 @@ def ros2_admittance(
     params: dict[str, Any] = {}
     for path, value in supplied.items():
         _set_leaf(params, path, value)
-    for path, value in _flatten(_ros2_tuning(gains, index)).items():
+    for path, value in _flatten(_ros2_tuning(gains, index, velocity_command)).items():
         _set_leaf(params, path, value)
     return {controller_name: {"ros__parameters": params}}
 
@@ -570,11 +681,14 @@ def franka_impedance(
     ``K`` from the dynamic_reconfigure parameter and damping ``2 sqrt(K)``
     ("damping ratio = 1", which holds only for a unit mass); the law is a PD on the
     pose error plus Coriolis, with no inertia shaping and no force feedback. On an
-    axis whose apparent (operational-space) mass is ``M_r`` it therefore renders
-    ``M_r e'' + 2 sqrt(K) e' + K e = f_ext``, damping ratio
-    ``zeta = 2 sqrt(K) / (2 sqrt(M_r K)) = 1 / sqrt(M_r)``. The stiffness is exported
-    exactly; the damping and mass it will actually apply are reported, and each
-    difference from the tuned law is listed in ``warnings``.
+    axis whose apparent (operational-space) mass is ``M_r`` and own damping ``D_r``
+    it therefore renders ``M_r e'' + (2 sqrt(K) + D_r) e' + K e = f_ext``, damping
+    ratio ``zeta = (2 sqrt(K) + D_r) / (2 sqrt(M_r K))`` (``1 / sqrt(M_r)`` without
+    ``D_r``). The stiffness is exported exactly; the damping, ratio and mass the
+    unmodified controller will apply are reported (``applied``), each difference
+    from the tuned law is listed in ``warnings``, and ``gains`` holds the damping
+    that gives the tuned ratio on ``M_r`` (the value to put in place of
+    ``2 sqrt(K)``: the controller exposes no damping parameter).
 
     Force sign: libfranka's ``O_F_ext_hat_K`` / ``K_F_ext_hat_K`` (``franka::RobotState``)
     are estimates of the wrench the robot exerts **on the environment**, i.e.
@@ -600,7 +714,9 @@ def franka_impedance(
     dict
         ``controller``, ``dynamic_reconfigure_node``, ``parameters`` (the three
         dynamic_reconfigure values), ``axis``, ``applied`` and ``tuned`` (SI values,
-        units in the key names; ``damping_ratio`` is ``None`` where ``K = 0``),
+        units in the key names; ``damping_ratio`` is ``None`` where ``K = 0``, and
+        is on the apparent mass ``M_r`` with the robot's own damping),
+        ``gains`` (stiffness and the damping whose ratio on ``M_r`` is the tuned one),
         ``damping_error_*`` (applied minus tuned), ``warnings`` (differences from the
         tuned law) and ``notes`` (behaviour of the controller worth knowing).
 
@@ -619,6 +735,8 @@ def franka_impedance(
     >>> out = franka_impedance(g, "z")
     >>> out["applied"]["damping_n_s_per_m"], out["applied"]["damping_ratio"]
     (20.0, 0.5)
+    >>> out["gains"]["translational_damping"], out["gains"]["damping_ratio"]
+    (40.0, 1.0)
     """
     rotational = _is_rotational(axis)
     tuned_key = "rotational_stiffness" if rotational else "translational_stiffness"
@@ -648,9 +766,13 @@ def franka_impedance(
         parameters[name] = float(value)
 
     u = _units(axis)
-    K, M_r = gains.stiffness, gains.robot_mass
-    D_applied = 2.0 * math.sqrt(K)  # complianceParamCallback: 2.0 * sqrt(stiffness)
-    zeta_applied = _damping_ratio(M_r, D_applied, K)
+    K, M_r, D_r = gains.stiffness, gains.robot_mass, gains.robot_damping
+    # complianceParamCallback (cartesian_impedance_example_controller.cpp at 03a014dd),
+    # under "Damping ratio = 1": cartesian_damping_target_ = 2.0 * sqrt(stiffness).
+    D_applied = 2.0 * math.sqrt(K)
+    # On the apparent mass, with the robot's own damping (the PD law keeps it).
+    zeta_applied = _damping_ratio(M_r, D_applied + D_r, K)
+    zeta_gains = _damping_ratio(M_r, gains.damping + D_r, K)
     damping_error = D_applied - gains.damping
 
     warnings: list[str] = []
@@ -694,6 +816,13 @@ def franka_impedance(
         "controller": FRANKA_CONTROLLER,
         "dynamic_reconfigure_node": FRANKA_RECONFIGURE_NODE,
         "parameters": parameters,
+        "gains": {
+            tuned_key: K,
+            tuned_key.replace("stiffness", "damping"): gains.damping,
+            "damping_ratio": zeta_gains,
+            "how": "complianceParamCallback sets the damping to 2*sqrt(stiffness); for the "
+            "tuned ratio set cartesian_damping_target_ to this damping instead",
+        },
         "axis": axis,
         "applied": {
             f"mass_{u['mass']}": M_r,
@@ -705,7 +834,8 @@ def franka_impedance(
             f"mass_{u['mass']}": gains.mass,
             f"damping_{u['damping']}": gains.damping,
             f"stiffness_{u['stiffness']}": gains.stiffness,
-            "damping_ratio": _damping_ratio(gains.mass, gains.damping, gains.stiffness),
+            # A PD law renders the apparent mass: the tuned ratio is on M_r.
+            "damping_ratio": zeta_gains,
         },
         f"damping_error_{u['damping']}": damping_error,
         "warnings": warnings,
@@ -778,7 +908,13 @@ def to_yaml(d: Mapping[str, Any], header_comment: str) -> str:
     return header + body
 
 
-def to_json_export(gains: AxisGains, axis: str, architecture: ExportTarget | str) -> dict[str, Any]:
+def to_json_export(
+    gains: AxisGains,
+    axis: str,
+    architecture: ExportTarget | str,
+    *,
+    velocity_command: bool = True,
+) -> dict[str, Any]:
     """Machine-readable summary of an export: plain SI numbers, units in key names.
 
     Parameters
@@ -789,6 +925,8 @@ def to_json_export(gains: AxisGains, axis: str, architecture: ExportTarget | str
         Exported axis.
     architecture : ExportTarget or {"ros2-admittance", "franka-impedance"}
         Target controller.
+    velocity_command : bool, optional
+        ros2: whether the velocity command interface is claimed.
 
     Returns
     -------
@@ -796,7 +934,7 @@ def to_json_export(gains: AxisGains, axis: str, architecture: ExportTarget | str
         ``format``, ``architecture``, ``controller``, ``axis``, ``force_convention``,
         ``tuned`` (the gains), ``applied`` (what the controller will do, recomputed
         the way the controller computes it), ``parameters`` (the controller dict),
-        ``warnings``. JSON-safe (no NaN; undefined ratios are ``None``).
+        ``warnings``, ``notes``. JSON-safe (no NaN; undefined ratios are ``None``).
 
     Raises
     ------
@@ -821,20 +959,19 @@ def to_json_export(gains: AxisGains, axis: str, architecture: ExportTarget | str
         "damping_ratio": _damping_ratio(gains.mass, gains.damping, gains.stiffness),
     }
     if target is ExportTarget.ROS2_ADMITTANCE:
-        parameters = ros2_admittance(gains, axis)
+        parameters = ros2_admittance(gains, axis, velocity_command=velocity_command)
         leaves = parameters["admittance_controller"]["ros__parameters"]
-        i = AXES.index(axis)
-        M = leaves["admittance"]["mass"][i]
-        K = leaves["admittance"]["stiffness"][i]
-        zeta = leaves["admittance"]["damping_ratio"][i]
-        alpha = leaves["ft_sensor"]["filter_coefficient"]
+        law = ros2_applied(leaves, axis)
+        alpha = law["filter_coefficient"]
         applied = {
-            f"mass_{u['mass']}": M,
-            f"damping_{u['damping']}": zeta * 2.0 * math.sqrt(M * K),
-            f"stiffness_{u['stiffness']}": K,
-            "damping_ratio": zeta,
+            f"mass_{u['mass']}": law["mass"],
+            f"damping_{u['damping']}": law["damping"],
+            f"stiffness_{u['stiffness']}": law["stiffness"],
+            "damping_ratio": leaves["admittance"]["damping_ratio"][AXES.index(axis)],
+            "joint_damping_per_s": leaves["admittance"]["joint_damping"],
             "filter_coefficient": alpha,
             "force_filter_cutoff_3db_hz": ema_cutoff_hz(alpha, gains.sample_time),
+            "command_interfaces": leaves["command_interfaces"],
         }
         return {
             "format": "compliant-export/1",
@@ -847,6 +984,7 @@ def to_json_export(gains: AxisGains, axis: str, architecture: ExportTarget | str
             "applied": applied,
             "parameters": parameters,
             "warnings": [],
+            "notes": ros2_notes(gains, axis, velocity_command),
         }
     franka = franka_impedance(gains, axis)
     return {

@@ -19,6 +19,7 @@ from compliant.io.export import (
     franka_impedance,
     plain_json,
     ros2_admittance,
+    ros2_notes,
     to_yaml,
 )
 from compliant.models.parameters import Architecture, Scenario, Target
@@ -54,15 +55,20 @@ FORMATS: dict[str, Architecture | None] = {
 
 
 def axis_gains(scenario: Scenario, result: Tuned) -> AxisGains:
-    """The tuned target of ``result`` with what the exports need from ``scenario``."""
-    t = result.target
+    """The tuned target of ``result`` with the robot, timing and filter it was tuned on.
+
+    ``scenario`` is the user's; the tuned scenario (``result.scenario``) carries
+    what a target law fixed (e.g. Franka's 1 kHz period).
+    """
+    t, sc = result.target, result.scenario
     return AxisGains(
         mass=t.mass,
         damping=t.damping,
         stiffness=t.stiffness,
-        robot_mass=scenario.robot.mass,
-        sample_time=scenario.control.sample_time,
-        force_filter_cutoff_hz=scenario.force_sensor.cutoff_hz,
+        robot_mass=sc.robot.mass,
+        sample_time=sc.control.sample_time,
+        force_filter_cutoff_hz=sc.force_sensor.cutoff_hz,
+        robot_damping=sc.robot.damping,
     )
 
 
@@ -101,10 +107,11 @@ def export_text(fmt: str, scenario: Scenario, result: Tuned, axis: str = "z") ->
         )
     gains = axis_gains(scenario, result)
     if fmt == "ros2-admittance":
+        vc = result.scenario.robot.position_loop.velocity_command
+        notes = ros2_notes(gains, axis, vc)
         return to_yaml(
-            ros2_admittance(gains, axis),
-            f"compliant: tuned admittance for {scenario.name!r}, axis {axis}\n"
-            "force sign: the controller reads the F/T wrench as the force on the robot (f_ext)",
+            ros2_admittance(gains, axis, velocity_command=vc),
+            f"compliant: tuned admittance for {scenario.name!r}, axis {axis}\n" + "\n".join(notes),
         )
     if fmt == "franka-impedance":
         return to_yaml(

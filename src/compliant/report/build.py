@@ -35,9 +35,10 @@ from compliant._threads import single_threaded_blas
 from compliant.analysis.maps import StabilityMap, make_axis, stability_map
 from compliant.analysis.summary import ArchitectureAnalysis, analyze_architecture
 from compliant.choose.recommend import CANDIDATES, Choice, choose
-from compliant.choose.tune import TuneResult
+from compliant.choose.targets import TARGETS, verified_export_text
+from compliant.choose.tune import TuneResult, tune
 from compliant.io.export import ExportError
-from compliant.io.snippets import FORMATS, export_text
+from compliant.io.snippets import FORMATS
 from compliant.models.parameters import Architecture, ParameterError, Scenario
 from compliant.simulate.engine import simulate
 from compliant.simulate.results import SimulationResult
@@ -282,8 +283,11 @@ def _snippets(sc: Scenario, choice: Choice) -> tuple[Snippet, ...]:
             why = "not a candidate" if result is None else result.reason
             out.append(Snippet(fmt, needed, None, f"{needed.value} cannot run here: {why}"))
             continue
+        if fmt in TARGETS:
+            # As `compliant export`: tuned for the law that controller runs.
+            result = tune(sc, needed, target=fmt)
         try:
-            out.append(Snippet(fmt, needed, export_text(fmt, sc, result)))
+            out.append(Snippet(fmt, needed, verified_export_text(fmt, sc, result)))
         except ExportError as e:
             out.append(Snippet(fmt, needed, None, str(e)))
     rec = choice.recommendation
