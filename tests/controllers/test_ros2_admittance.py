@@ -182,3 +182,61 @@ def test_contact_runs_agree_with_compliant_simulate(tmp_path, reference, velocit
     )
     assert table[:, 7].any(), "the run makes contact"
     np.testing.assert_allclose(ours, theirs, rtol=0, atol=1e-6)
+
+
+def test_limits_command_gives_the_ros2_edge(tmp_path):
+    """`compliant limits` (edges to 1e-6) on the measured law: the reference's edge."""
+    import json
+
+    import tomli_w
+
+    from compliant.io.scenario import to_dict
+
+    params = SETS[0]
+    M_d, K_d, zeta, T, Kv, fc = params
+    path = tmp_path / "ros2.toml"
+    path.write_bytes(tomli_w.dumps(to_dict(scenario(*params, False))).encode())
+    code, out, err = run(
+        "limits",
+        str(path),
+        "--architecture",
+        "admittance",
+        "--param",
+        "environment.stiffness",
+        "--range",
+        "1:1e6",
+        "--no-passive",
+        "--json",
+    )
+    assert code == 0, err
+    edges = [e["value"] for e in json.loads(out)["stable_edges"]]
+    theirs = stability_edges(
+        Servoed(M_R, D_R, K_P, Kv, False), rule_params(M_d, K_d, zeta, T, fc), D_E, T, 1.0, 1e6
+    )
+    np.testing.assert_allclose(edges, theirs, rtol=1e-5)
+
+
+@pytest.mark.parametrize(
+    ("edit", "message"),
+    [
+        (
+            {"control.admittance_spring": "measure"},
+            "control.admittance_spring = 'measure': input should be 'virtual' or 'measured'",
+        ),
+        (
+            {"robot.position_loop.velocity_command": 1},
+            "robot.position_loop.velocity_command = 1: input should be a valid boolean",
+        ),
+        (
+            {"control.admittance_spring": "measured", "control.hybrid_duty": 0.5},
+            "hybrid control needs control.admittance_spring = 'virtual'",
+        ),
+    ],
+)
+def test_bad_keys_are_one_line(tmp_path, edit, message):
+    from tests.cli.helpers import edited
+
+    path = edited(tmp_path, "lesson.toml", edit)
+    code, out, err = run("simulate", str(path), "--architecture", "hybrid", "--json")
+    assert code == 2 and out == "" and err.count("\n") == 1
+    assert message in err

@@ -171,7 +171,7 @@ def tune(
     from compliant.choose.tune import tune as run
 
     if architecture is None and target is None:
-        raise UsageError("--architecture: missing (or give --for a target controller)")
+        raise UsageError("Missing option '--architecture' (or give --for a target controller)")
     arch = None if architecture is None else _architecture(architecture)
     if target is not None:
         arch = check_target(target, arch)
