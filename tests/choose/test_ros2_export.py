@@ -124,3 +124,15 @@ def test_unsafe_export_is_refused_and_the_reference_agrees():
     theirs = spectral_radius(servo, rule, k, d, T, delay=sc["control"]["delay_steps"])
     assert theirs > 1.0
     assert theirs == pytest.approx(rho, rel=1e-5)
+
+
+def test_choose_for_ros2_tunes_the_admittance_candidate_as_tune_does():
+    from tests.cli.helpers import run_json
+
+    path = str(EXAMPLES / "lesson_admittance.toml")
+    chosen = run_json("choose", path, "--for", "ros2-admittance")
+    tuned = run_json("tune", path, "--for", "ros2-admittance")
+    plain = run_json("tune", path, "--architecture", "admittance")
+    assert chosen["candidates"]["admittance"]["parameters"] == tuned["parameters"]
+    # The law differs from the scenario's own (exact, virtual spring): so may the tuning.
+    assert tuned["constraints"] != plain["constraints"]

@@ -240,3 +240,24 @@ def test_bad_keys_are_one_line(tmp_path, edit, message):
     code, out, err = run("simulate", str(path), "--architecture", "hybrid", "--json")
     assert code == 2 and out == "" and err.count("\n") == 1
     assert message in err
+
+
+def test_analyze_reports_the_measured_law_poles(tmp_path):
+    """Semi-implicit Euler of the offset law: v+ = (1 - T D/M) v + ..., p+ = p + T v+,
+    the spring entering through the measured position: poles 1 and 1 - T D/M."""
+    import json
+
+    import tomli_w
+
+    from compliant.io.scenario import to_dict
+
+    sc = scenario(*SETS[1], True)
+    path = tmp_path / "ros2.toml"
+    path.write_bytes(tomli_w.dumps(to_dict(sc)).encode())
+    code, out, err = run("analyze", str(path), "--json")
+    assert code == 0, err
+    tu = json.loads(out)["admittance"]["tuning"]
+    assert tu["spring"] == "measured" and tu["discretization"] == "semi-implicit-euler"
+    poles = sorted(complex(*z).real for z in tu["law_poles"])
+    T, t = sc.control.sample_time, sc.target
+    np.testing.assert_allclose(poles, sorted([1.0, 1.0 - T * t.damping / t.mass]), rtol=1e-12)

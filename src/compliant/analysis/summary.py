@@ -353,9 +353,13 @@ class Tuning:
         bound is then ``T_s D_d / M_d < 2``).
     discretization : str
         ``control.admittance_discretization``.
+    spring : str
+        ``control.admittance_spring``.
     law_poles : ndarray of complex
         Eigenvalues ``z`` of the sampled law's state matrix (first phase,
-        sensing excluded); empty for a static law.
+        sensing excluded); empty for a static law. With the ``measured``
+        spring the spring acts through the measured position, so they are the
+        offset integrator's and the damper's only.
     law_spectral_radius : float
     """
 
@@ -366,6 +370,7 @@ class Tuning:
     discretization: str
     law_poles: np.ndarray
     law_spectral_radius: float
+    spring: str = "virtual"
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -374,6 +379,7 @@ class Tuning:
             "omega_n_T_s": self.omega_n_T_s,
             "euler_limit": self.euler_limit,
             "discretization": self.discretization,
+            "spring": self.spring,
             "law_poles": _pairs(self.law_poles),
             "law_spectral_radius": self.law_spectral_radius,
         }
@@ -395,6 +401,7 @@ def tuning(pb: ParameterBatch, arch: Architecture | str) -> Tuning:
         discretization=sc.control.admittance_discretization.value,
         law_poles=z,
         law_spectral_radius=float(np.abs(z).max()) if z.size else 0.0,
+        spring=sc.control.admittance_spring.value,
     )
 
 

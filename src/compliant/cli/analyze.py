@@ -122,7 +122,8 @@ def _notes(data: dict[str, Any]) -> list[str]:
         if tu["law_poles"]:
             mags = ", ".join(f"{abs(complex(*z)):.6f}" for z in tu["law_poles"])
             lines.append(
-                f"{arch}: the sampled law's own poles ({tu['discretization']}): |z| = {mags}"
+                f"{arch}: the sampled law's own poles ({tu['discretization']}, "
+                f"{tu['spring']} spring): |z| = {mags}"
             )
         if d["steady_state"]["note"]:
             lines.append(f"{arch}: steady state: {d['steady_state']['note']}")
