@@ -424,9 +424,10 @@ def export_arm(sc: ArmScenario, fmt: str, axis: str | None, out_file: Path | Non
     ``2 sqrt(K)`` the controller applies and the damping ratio that gives on
     each axis' apparent mass.
     """
+    from compliant.choose.targets import check_ros2_export
     from compliant.choose.tune import tune
     from compliant.io.arm_export import franka_impedance_arm, ros2_admittance_arm
-    from compliant.io.export import ExportError, to_yaml
+    from compliant.io.export import ExportError, ros2_admittance, to_yaml
     from compliant.io.snippets import axis_gains
     from compliant.models.parameters import Architecture
     from compliant.models.reduction import axis_scenarios
@@ -444,15 +445,21 @@ def export_arm(sc: ArmScenario, fmt: str, axis: str | None, out_file: Path | Non
                 why = one.check_architecture(Architecture.ADMITTANCE)
                 if why is not None:
                     raise ParameterError(f"{fmt}: axis {a}: {why}")
-                result = tune(one, Architecture.ADMITTANCE)
+                # The law ros2 runs (docs/exports.md), verified on the axis below.
+                result = tune(one, Architecture.ADMITTANCE, target=fmt)
                 if not result.satisfied:
                     raise ParameterError(
                         f"{fmt}: axis {a}: the tuned admittance does not meet every "
                         f"constraint (binding: {result.binding}); run compliant tune --axis {a}"
                     )
                 gains[a] = axis_gains(one, result)
+                vc = result.scenario.robot.position_loop.velocity_command
+                single = ros2_admittance(gains[a], a, velocity_command=vc)
+                check_ros2_export(
+                    result.scenario, single["admittance_controller"]["ros__parameters"], a
+                )
             text = to_yaml(
-                ros2_admittance_arm(gains),
+                ros2_admittance_arm(gains, velocity_command=vc),
                 f"compliant: tuned admittance for {sc.name!r}, axes {', '.join(gains)}\n"
                 "force sign: the controller reads the F/T wrench as the force on the robot "
                 "(f_ext)",

@@ -19,11 +19,14 @@ from compliant.io.export import (
     AxisGains,
     ExportError,
     ros2_admittance,
+    ros2_command_interfaces,
 )
 
 
 def ros2_admittance_arm(
-    gains: Mapping[str, AxisGains], controller_name: str = "admittance_controller"
+    gains: Mapping[str, AxisGains],
+    controller_name: str = "admittance_controller",
+    velocity_command: bool = True,
 ) -> dict[str, Any]:
     """ros2_controllers admittance parameters with every axis of ``gains`` selected.
 
@@ -37,10 +40,15 @@ def ros2_admittance_arm(
     exact when the two frames are aligned (``arm.axes_frame = "world"`` with the
     control frame the base).
 
+    ``command_interfaces`` follow ``velocity_command`` (as the single-axis
+    export); ``joint_damping`` is 0.
+
     Raises
     ------
     ExportError
-        An axis the single-axis export refuses (the message names the axis), or
+        An axis the single-axis export refuses (the message names the axis), an
+        axis with stiffness 0 and damping (the single-axis export writes that as
+        ``joint_damping``, which on an arm damps every joint, not one axis), or
         axes with different force filters.
     """
     if not gains:
@@ -52,6 +60,12 @@ def ros2_admittance_arm(
         except ExportError as e:
             raise ExportError(f"axis {axis}: {e}") from None
         per_axis[axis] = p[controller_name]["ros__parameters"]
+        if per_axis[axis]["admittance"]["joint_damping"] > 0.0:
+            raise ExportError(
+                f"axis {axis}: damping {g.damping!r} with stiffness 0 cannot be expressed on "
+                "an arm: damping_ratio gives no damping at K = 0, and joint_damping acts on "
+                "every joint velocity, not on one Cartesian axis"
+            )
     coeffs = {a: p["ft_sensor"]["filter_coefficient"] for a, p in per_axis.items()}
     if len(set(coeffs.values())) > 1:
         raise ExportError(
@@ -65,6 +79,7 @@ def ros2_admittance_arm(
         stiffness[i] = p["admittance"]["stiffness"][i]
     first = next(iter(per_axis.values()))
     params = {
+        "command_interfaces": ros2_command_interfaces(velocity_command),
         "ft_sensor": {"filter_coefficient": first["ft_sensor"]["filter_coefficient"]},
         "admittance": {
             "selected_axes": [a in gains for a in AXES],
