@@ -92,21 +92,27 @@ def test_exported_file_is_stable_in_ros2_over_the_whole_range(tmp_path, case, di
     assert "semi-implicit Euler" in text.split("admittance_controller:")[0]
 
 
-def test_unsafe_export_is_refused_and_the_reference_agrees():
-    """industrial_wrist: no candidate of ros2's law is stable on the fixture (T_s = 4 ms,
-    one sample of delay); the export refuses with one line naming the stiffness."""
-    path = EXAMPLES / "industrial_wrist.toml"
+def test_unsafe_export_is_refused_and_the_reference_agrees(tmp_path):
+    """industrial_wrist with a damping-only target: no candidate of ros2's law is stable
+    on the stiff fixture (T_s = 4 ms, one sample of delay); the export refuses with one
+    line naming the stiffness, and the independent model agrees at the named point."""
+    path = edited(
+        tmp_path,
+        "industrial_wrist.toml",
+        {"target.stiffness": 0.0, "target.damping": 200.0},
+        drop=("target.damping_ratio",),
+    )
     code, out, err = run("export", str(path), "--format", "ros2-admittance")
     assert code == 2 and out == ""
     line = err.strip()
     assert "\n" not in line and line.startswith("error: ros2-admittance: ")
     assert "unstable in ros2's admittance update from K_e = 4e+04 N/m" in line
-    assert "raise target.mass or lower target.stiffness" in line
+    assert "raise target.mass" in line
     m = re.search(r"spectral radius ([\d.]+) at K_e = ([\d.e+]+) N/m, D_e = ([\d.e+]+)", line)
     assert m is not None
     rho, k, d = (float(g) for g in m.groups())
-    # The refused law is the scenario's target (tune found nothing better): rerun it in
-    # the reference at the named point.
+    # The refused law is the scenario's target (tune found nothing better), as the
+    # export would write it: stiffness 0, so joint_damping = D / M.
     sc = tomllib.loads(path.read_text())
     t, T = sc["target"], sc["control"]["sample_time"]
     alpha = 1.0 - math.exp(-2.0 * math.pi * sc["force_sensor"]["cutoff_hz"] * T)
@@ -115,9 +121,9 @@ def test_unsafe_export_is_refused_and_the_reference_agrees():
         "ft_sensor": {"filter_coefficient": alpha},
         "admittance": {
             "mass": [t["mass"]] * 3,
-            "damping_ratio": [t["damping_ratio"]] * 3,
-            "stiffness": [t["stiffness"]] * 3,
-            "joint_damping": 0.0,
+            "damping_ratio": [0.0] * 3,
+            "stiffness": [0.0] * 3,
+            "joint_damping": t["damping"] / t["mass"],
         },
     }
     servo, rule = _reference_parts(sc, params)
