@@ -501,3 +501,38 @@ def reduction_check(
         full_limit=largest_stable_stiffness(sc, arch, low, high, points),
         reduced_limit=reduced_stiffness_limit(one, arch, low, high),
     )
+
+
+def full_arm_check(sc: Any, reduced: dict[str, float | None] | None = None) -> dict[str, Any]:
+    """The linearised full loop per architecture, beside the per-axis reduction.
+
+    Parameters
+    ----------
+    sc : ArmScenario
+    reduced : dict, optional
+        The per-axis reduction's spectral radius per architecture (its worst
+        axis, as the per-axis analysis gives it); shown beside the full loop's
+        with the difference.
+
+    Returns
+    -------
+    dict
+        Per architecture: ``{"feasible": False, "reason"}``, or ``{"feasible": True}``
+        with :meth:`ArmLoop.to_dict` and, where ``reduced`` has it,
+        ``"reduced_spectral_radius"`` and ``"reduction_error"`` (reduced minus full).
+    """
+    out: dict[str, Any] = {}
+    for arch in (Architecture.IMPEDANCE, Architecture.ADMITTANCE):
+        try:
+            setup = arm_setup(sc, arch)
+            loop = linearize(sc, arch, setup)
+        except ParameterError as e:
+            out[arch.value] = {"feasible": False, "reason": str(e)}
+            continue
+        d: dict[str, Any] = {"feasible": True} | loop.to_dict()
+        r = None if reduced is None else reduced.get(arch.value)
+        if r is not None:
+            d["reduced_spectral_radius"] = r
+            d["reduction_error"] = r - loop.spectral_radius
+        out[arch.value] = d
+    return out

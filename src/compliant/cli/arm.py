@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
@@ -186,7 +187,18 @@ def analyze_arm(sc: ArmScenario, axes: tuple[str, ...], as_json: bool) -> None:
                 for d in res.values()
                 if not isinstance(d, str) and arch in d and d[arch]["feasible"]
             )
-    summary = arm_header(sc) | {"worst_axis": worst, "stable": stable}
+    from compliant.analysis.arm_loop import full_arm_check
+
+    reduced = {
+        arch: max(
+            d[arch]["sampled"]["spectral_radius"]
+            for d in res.values()
+            if not isinstance(d, str) and arch in d and d[arch]["feasible"]
+        )
+        for arch in worst
+    }
+    full = full_arm_check(sc, reduced)
+    summary = arm_header(sc) | {"worst_axis": worst, "stable": stable, "full_loop": full}
     if as_json:
         print_json(
             {
@@ -236,6 +248,30 @@ def analyze_arm(sc: ArmScenario, axes: tuple[str, ...], as_json: bool) -> None:
             + ("every axis stable" if stable[arch] else "UNSTABLE on at least one axis"),
             markup=False,
         )
+    print_full_check(full, sc.arm.n)
+
+
+def print_full_check(full: dict[str, Any], n: int) -> None:
+    """The full arm check: the linearised n-joint loop beside the contact axis' reduction."""
+    for arch, d in full.items():
+        if not d["feasible"]:
+            continue
+        dom = d["dominant"]
+        joint = 1 + max(range(n), key=lambda i: d["dominant_joints"][i])
+        line = (
+            f"full arm check ({arch}, {n} joints, linearised at rest in contact): "
+            f"spectral radius {d['spectral_radius']:.6f}, "
+            f"{'stable' if d['stable'] else 'UNSTABLE'}"
+        )
+        if dom is not None:
+            hz = dom["frequency"] / (2.0 * math.pi)
+            line += f"; dominant mode {hz:.4g} Hz, joint {joint}"
+        if "reduced_spectral_radius" in d:
+            line += (
+                f"; worst axis alone {d['reduced_spectral_radius']:.6f} "
+                f"(reduction error {d['reduction_error']:+.2g})"
+            )
+        out.print(line, markup=False)
 
 
 @app.command("workspace")
@@ -393,7 +429,15 @@ def choose_arm(sc: ArmScenario, axes: tuple[str, ...], zeta: float, as_json: boo
     recs = {a: d["recommendation"] for a, d in res.items() if not isinstance(d, str)}
     contact = AXES[sc.contact.axis]
     verdict, why = arm_verdict(recs, contact)
-    summary = arm_header(sc) | {"recommendation": verdict, "reason": why}
+    from compliant.analysis.arm_loop import full_arm_check
+
+    full = full_arm_check(sc)
+    check = {a: d["stable"] for a, d in full.items() if d["feasible"]}
+    summary = arm_header(sc) | {
+        "recommendation": verdict,
+        "reason": why,
+        "full_arm_check": full,
+    }
     if as_json:
         print_json(
             {
@@ -403,16 +447,23 @@ def choose_arm(sc: ArmScenario, axes: tuple[str, ...], zeta: float, as_json: boo
         )
         return
     t = Table(title=f"{sc.name}: verdict per axis ({sc.contact.name} in contact)")
-    for c in ("axis", "recommendation", "first reason"):
+    for c in ("axis", "recommendation", "first reason", "full arm check"):
         t.add_column(c)
+
+    def full_cell(rec: str) -> str:
+        ok = check.get(rec)
+        return "-" if ok is None else ("stable" if ok else "UNSTABLE")
+
     for a, d in res.items():
         if isinstance(d, str):
-            t.add_row(a, "-", d)
+            t.add_row(a, "-", d, "-")
         else:
-            t.add_row(a, d["recommendation"], d["reasons"][0] if d["reasons"] else "")
+            rec = d["recommendation"]
+            t.add_row(a, rec, d["reasons"][0] if d["reasons"] else "", full_cell(rec))
     out.print(t)
     out.print(f"[bold]arm: {verdict}[/bold]")
     out.print(why, markup=False)
+    print_full_check(full, sc.arm.n)
 
 
 def export_arm(sc: ArmScenario, fmt: str, axis: str | None, out_file: Path | None) -> None:
