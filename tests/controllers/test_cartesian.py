@@ -1,0 +1,116 @@
+"""The Cartesian laws against an independent transcription of the Franka example controller."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from compliant.controllers.cartesian import arm_setup
+from compliant.models.parameters import Architecture, Interface
+from compliant.simulate.multibody import substeps_for
+from tests.arm_cases import PANDA_READY, arm_scenario
+
+
+def franka_tau(J, q, dq, position, R, position_d, R_d, K, D, k_ns, q_ns):
+    """franka_ros cartesian_impedance_example_controller.cpp, update(): error.head(3) = position -
+    position_d; error.tail(3) = axis-angle of orientation * orientation_d^-1; tau_task =
+    J^T (-K error - D (J dq)); tau_nullspace = (I - J^T pinv(J^T)) (k_ns (q_d_nullspace - q)
+    - 2 sqrt(k_ns) dq) (coriolis left out, gravity added by the caller)."""
+    error = np.zeros(6)
+    error[:3] = position - position_d
+    Rq = R @ R_d.T
+    angle = math.acos(max(-1.0, min(1.0, (np.trace(Rq) - 1.0) / 2.0)))
+    if angle > 1e-12:
+        axis = np.array([Rq[2, 1] - Rq[1, 2], Rq[0, 2] - Rq[2, 0], Rq[1, 0] - Rq[0, 1]])
+        error[3:] = axis / (2.0 * math.sin(angle)) * angle
+    tau_task = J.T @ (-np.diag(K) @ error - np.diag(D) @ (J @ dq))
+    n = len(q)
+    tau_ns = (np.eye(n) - J.T @ np.linalg.pinv(J.T)) @ (
+        k_ns * (q_ns - q) - 2.0 * math.sqrt(k_ns) * dq
+    )
+    return tau_task + tau_ns
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_impedance_is_the_franka_example_law(seed):
+    """Our step equals the transcription above plus g(q), at random states near the ready pose."""
+    K = (500.0, 400.0, 300.0, 10.0, 20.0, 30.0)
+    D = tuple(2.0 * math.sqrt(k) for k in K)
+    sc = arm_scenario(stiffness=K, damping=D, reference=0.01)
+    setup = arm_setup(sc, Architecture.IMPEDANCE)
+    law, arm = setup.law, sc.arm
+    rng = np.random.default_rng(seed)
+    q = np.array(PANDA_READY) + rng.normal(0, 0.05, 7)
+    v = rng.normal(0, 0.2, 7)
+    ref = setup.reference(0.01)
+    data = arm.data()
+    state = law.initial_state(q, np.zeros(6), data)
+    tau, _ = law.step(state, q, v, np.zeros(6), ref, data)
+    d = arm.data()
+    J = pin.computeFrameJacobian(arm.model, d, q, arm.frame_id, pin.LOCAL_WORLD_ALIGNED)
+    oMf = d.oMf[arm.frame_id]
+    expected = franka_tau(
+        J,
+        q,
+        v,
+        oMf.translation,
+        oMf.rotation,
+        ref.pose.p,
+        ref.pose.R,
+        np.array(K),
+        np.array(D),
+        0.5,
+        np.array(PANDA_READY),
+    ) + pin.computeGeneralizedGravity(arm.model, d, q)
+    expected = np.clip(expected, -arm.effort_limit, arm.effort_limit)
+    assert np.allclose(tau, expected, rtol=1e-9, atol=1e-9)
+
+
+def test_torque_is_clipped_at_the_effort_limits():
+    sc = arm_scenario(stiffness=(1e6,) * 3 + (1e4,) * 3, damping=(0.0,) * 6, reference=0.5)
+    setup = arm_setup(sc, Architecture.IMPEDANCE)
+    q = np.array(PANDA_READY)
+    data = sc.arm.data()
+    tau, _ = setup.law.step(
+        setup.law.initial_state(q, np.zeros(6), data),
+        q,
+        np.zeros(7),
+        np.zeros(6),
+        setup.reference(0.5),
+        data,
+    )
+    assert np.all(np.abs(tau) <= sc.arm.effort_limit + 1e-12)
+    assert np.any(np.isclose(np.abs(tau), sc.arm.effort_limit))
+
+
+def test_admittance_joint_velocity_command_is_clipped():
+    sc = arm_scenario(
+        mass=(0.01,) * 6, interface=Interface.POSITION, servo=(1e4, 100.0), reference=0.0
+    )
+    setup = arm_setup(sc, Architecture.ADMITTANCE)
+    q = np.array(PANDA_READY)
+    data = sc.arm.data()
+    law = setup.law
+    s = law.initial_state(q, np.zeros(6), data)
+    push = np.zeros(6)
+    push[2] = -500.0  # a large force: the virtual velocity exceeds the joints' limits
+    cmd, _ = law.step(s, q, np.zeros(7), push, setup.reference(0.0), data)
+    assert np.all(np.abs(cmd[7:]) <= sc.arm.velocity_limit + 1e-12)
+    assert np.any(np.isclose(np.abs(cmd[7:]), sc.arm.velocity_limit))
+    # At rest with no force the command holds the configuration.
+    cmd0, _ = law.step(s, q, np.zeros(7), np.zeros(6), setup.reference(0.0), data)
+    assert np.allclose(cmd0, np.concatenate([q, np.zeros(7)]), atol=1e-12)
+
+
+def test_rk4_step_resolves_the_contact_mode():
+    """``omega h <= 0.1`` with ``omega = sqrt(K_e / m_z)``, ``m_z`` the apparent mass along z."""
+    from compliant.models.reduction import reduce_scenario
+
+    sc = arm_scenario(env=(5.0e7, 0.0, 0.02))
+    m_z = float(reduce_scenario(sc).apparent_mass[0, 2])
+    omega = math.sqrt(5.0e7 / m_z)
+    setup = arm_setup(sc, Architecture.IMPEDANCE)
+    assert substeps_for(setup, np.array(PANDA_READY), 1e-3) == math.ceil(omega * 1e-3 / 0.1)
