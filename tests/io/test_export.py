@@ -670,7 +670,13 @@ def test_json_export_is_plain_si(architecture):
         alpha = filter_coefficient(20.0, 0.001)
         assert out["applied"]["filter_coefficient"] == alpha
         assert out["applied"]["force_filter_cutoff_3db_hz"] == ema_cutoff_hz(alpha, 0.001)
+        assert out["applied"]["joint_damping_per_s"] == 0.0
+        assert out["applied"]["command_interfaces"] == ["position", "velocity"]
         assert out["warnings"] == []
+        assert out["notes"][0].startswith("force sign: the controller reads the F/T wrench")
+        assert to_json_export(g, "z", architecture, velocity_command=False)["applied"][
+            "command_interfaces"
+        ] == ["position"]
     else:
         assert out["applied"]["damping_n_s_per_m"] == pytest.approx(2.0 * math.sqrt(200.0))
         assert out["parameters"]["translational_stiffness"] == 200.0

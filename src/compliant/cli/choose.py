@@ -248,7 +248,7 @@ def export(
         Path | None, typer.Option("--out", help="Write here instead of stdout.")
     ] = None,
 ) -> None:
-    """Tuned parameters in the form the target controller expects."""
+    """Parameters tuned for the law the target controller runs (ros2: verified on it)."""
     from compliant.choose.recommend import choose as run_choose
     from compliant.choose.targets import verified_export_text
     from compliant.choose.tune import tune as run
