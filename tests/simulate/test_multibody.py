@@ -129,3 +129,21 @@ def test_environment_force_is_the_scenario_spring():
     assert d.actuator_velocity[mj.env_actuator] == pytest.approx(xdot, abs=1e-12)
     expected = setup.contact.joint_torque(q, v, data)
     assert np.allclose(d.qfrc_actuator[mj.dof], expected, atol=1e-9)
+
+
+def test_batch_over_configurations_and_changes():
+    """Each batch run equals the single run of its configuration and change."""
+    from dataclasses import replace
+
+    from compliant.models.parameters import Environment
+    from compliant.simulate.multibody import simulate_arm_batch
+
+    sc = arm_scenario(duration=0.1)
+    qs = np.array([PANDA_READY, (0.2, -0.6, 0.1, -2.2, 0.0, 1.6, 0.7)])
+    envs = [{"environment": Environment(2000.0, 5.0, 0.0)}, {}]
+    done = []
+    runs = simulate_arm_batch(sc, Architecture.IMPEDANCE, qs, envs, progress=done.append)
+    assert len(runs) == 4 and done == [1, 2, 3, 4]
+    one = simulate_arm(replace(sc, configuration=qs[1], **envs[0]), Architecture.IMPEDANCE)
+    assert np.array_equal(runs[2].x, one.x) and np.array_equal(runs[2].q, one.q)
+    assert not np.array_equal(runs[0].f_ext, runs[1].f_ext)

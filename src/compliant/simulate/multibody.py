@@ -632,3 +632,40 @@ def _result(
         contact_switches=switches,
         substeps=substeps,
     )
+
+
+def simulate_arm_batch(
+    sc: Any,
+    arch: Architecture | str,
+    configurations: np.ndarray | None = None,
+    changes: list[dict[str, Any]] | None = None,
+    duration: float | None = None,
+    progress: Any = None,
+) -> list[ArmSimulationResult]:
+    """Multibody runs over configurations and/or scenario changes (one run each).
+
+    Parameters
+    ----------
+    configurations : numpy.ndarray, optional
+        ``(k, n)`` joint values (rad); each replaces ``arm.configuration`` (the
+        environment, reference and start stay measured from the tool there).
+        Default ``[arm.configuration]``.
+    changes : list of dict, optional
+        Field changes of the arm scenario per run (``dataclasses.replace``
+        keywords, e.g. ``{"environment": Environment(...)}``), crossed with
+        the configurations.
+    progress : callable, optional
+        Called with the number of runs done after each run (a CLI progress bar).
+    """
+    from dataclasses import replace
+
+    qs = np.atleast_2d(sc.configuration if configurations is None else configurations)
+    variants = changes if changes else [{}]
+    out = []
+    for q in qs:
+        for ch in variants:
+            one = replace(sc, configuration=np.asarray(q, float), **ch)
+            out.append(simulate_arm(one, arch, duration=duration))
+            if progress is not None:
+                progress(len(out))
+    return out
