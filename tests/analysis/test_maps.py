@@ -384,7 +384,9 @@ def test_hybrid_map_uses_the_monodromy_per_sample(lesson):
     x = parse_axis("environment.stiffness=1e2:1e6:6:log", sc)
     y = parse_axis("control.hybrid_duty=0:1:3", sc)
     m = stability_map(sc, "hybrid", x, y)
-    assert m.passive is None and "periodic" in m.passivity_method
+    # The hybrid reads the force sensor (whose reading holds D_r v): never passive sampled.
+    assert m.passive is not None and not m.passive.any()
+    assert "ideal sampler" in m.passivity_method
     for i, duty in enumerate(y.values):
         s = sc.replace(**{"control.hybrid_duty": duty})
         cl = closed_loop(ParameterBatch(s, {"environment.stiffness": x.values}), "hybrid")

@@ -35,7 +35,7 @@ import pytest
 from compliant.analysis import symbolic
 from compliant.analysis.loops import port_model
 from compliant.analysis.passivity import discrete_positive_real, lmi_passive, positive_real
-from compliant.analysis.port import APPROX_SAMPLED, EXACT_SAMPLED
+from compliant.analysis.port import EXACT_SAMPLED, SAMPLER
 from compliant.analysis.summary import analyze, analyze_architecture, dominant_mode, tuning
 from compliant.io.scenario import load
 from compliant.models.batch import ParameterBatch
@@ -279,12 +279,14 @@ def test_colgate_schenkel_delayed_spring(lesson, d, K, T):
     assert samp.required_damping == pytest.approx((2 * d + 1) * K * T / 2, rel=1e-6)
 
 
-def test_no_exact_criterion_is_said(lesson):
+def test_force_reading_law_is_not_passive_and_says_why(lesson):
     samp = analyze_architecture(lesson, "admittance").sampled
-    assert samp.passivity.method == APPROX_SAMPLED and not samp.passivity.exact
-    assert "does not cover" in samp.passivity.note
+    assert samp.passivity.method == SAMPLER and samp.passivity.exact
+    assert samp.required_damping == math.inf and samp.passive is False
+    assert "force sensor" in samp.passivity.note
     d = samp.to_dict()["passivity"]
-    assert d["exact"] is False and d["method"] == APPROX_SAMPLED
+    assert d["method"] == SAMPLER and d["witness"]["mean_power"] < 0
+    assert "witness found" in d["convergence"]
 
 
 # ---------------------------------------------------------------- Keemink et al. 2018

@@ -16,7 +16,7 @@ import yaml
 from compliant.analysis.loops import closed_loop, port_model
 from compliant.choose.evaluate import STIFFNESS_MARGIN, evaluate
 from compliant.choose.recommend import choose
-from compliant.io.scenario import from_dict, load
+from compliant.io.scenario import dumps, from_dict, load
 from compliant.models.batch import ParameterBatch
 from compliant.models.parameters import Architecture
 from compliant.simulate.engine import simulate
@@ -46,12 +46,20 @@ def test_problem4_recommends_impedance_with_flowchart_path(cobot):
     assert set(d["candidates"]) == {"impedance", "admittance", "hybrid"}  # hybrid considered
 
 
-def test_problem5_recommends_admittance_with_flowchart_path(guiding):
+def test_problem5_flowchart_path_and_the_unmeetable_passivity(guiding):
     # Lesson problem 5: heavy position-controlled arm with a wrist F/T sensor, hand-guided.
+    # The flowchart's admittance meets every requirement except the example's
+    # task.passive_required: its law reads the force sensor, whose reading holds
+    # (D_r + K_v) v, so its sampled port is not passive for any damping (issue 10).
     sc, c = guiding
     d = c.to_dict()
-    assert d["recommendation"] == "admittance"
+    assert d["recommendation"] == "none"
     assert d["decision_flow"] == ["START", "LOOP", "POS", "ENV2", "ADM1", "TUNE2"]
+    adm = c.candidates[Architecture.ADMITTANCE]
+    assert [k.name for k in adm.constraints if not k.satisfied] == ["passivity"]
+    assert adm.evaluation.passivity.required_damping == math.inf
+    assert adm.evaluation.passivity.witness.power < 0
+    assert any("no tuning makes its sampled port passive" in s for s in d["suggestions"])
     imp = d["candidates"]["impedance"]
     assert imp["feasible"] is False and "robot.interface = 'position'" in imp["reason"]
     assert d["candidates"]["hybrid"]["feasible"] is False
@@ -205,20 +213,28 @@ def test_franka_export_refuses_stiffness_outside_its_range():
     assert code == 2 and "[0, 400]" in err and out == ""
 
 
-def test_ros2_export_of_zero_stiffness_damping_is_joint_damping():
+def test_ros2_export_of_zero_stiffness_damping_is_joint_damping(tmp_path):
     # Hand-guiding tunes K_d = 0 with D_d > 0: no damping ratio expresses it (ros2 forms
     # D = zeta 2 sqrt(M K) = 0); joint_damping = D / M does, on one axis, with a note.
-    code, text, err = run(
-        "export", str(EXAMPLES / "hand_guiding.toml"), "--format", "ros2-admittance"
+    # (Without the example's passivity requirement, which no law that reads the force
+    # meets sampled, issue 10: with it the export refuses, see below.)
+    path = tmp_path / "guiding.toml"
+    path.write_text(
+        dumps(load(EXAMPLES / "hand_guiding.toml").replace(**{"task.passive_required": False}))
     )
+    code, text, err = run("export", str(path), "--format", "ros2-admittance")
     assert code == 0, err
     adm = yaml.safe_load(text)["admittance_controller"]["ros__parameters"]["admittance"]
-    tuned = run_json("tune", str(EXAMPLES / "hand_guiding.toml"), "--for", "ros2-admittance")
+    tuned = run_json("tune", str(path), "--for", "ros2-admittance")
     p = tuned["parameters"]
     assert p["stiffness"] == 0.0 and p["damping"] > 0.0
     assert adm["joint_damping"] == pytest.approx(p["damping"] / p["mass"], rel=1e-12)
     assert adm["damping_ratio"] == [0.0] * 6
     assert "# stiffness 0 with damping" in text and "joint_damping = D / M" in text
+    code, out, err = run(
+        "export", str(EXAMPLES / "hand_guiding.toml"), "--format", "ros2-admittance"
+    )
+    assert code == 2 and "passivity" in err and out == ""
 
 
 def test_franka_export_and_json_export():

@@ -139,3 +139,24 @@ def test_stiffness_margin_is_the_first_instability_edge(lesson):
         return float(np.abs(np.linalg.eigvals(cl.A)).max())
 
     assert rho(edge * 0.999) < 1.0 < rho(edge * 1.001)
+
+
+def test_hybrid_noise_gain_from_the_periodic_loop_matches_simulation(lesson):
+    # Ott et al. (2010) two-phase loop: the variance is periodic; the RMS over the
+    # period of the noise-driven actuator force (noisy run minus the noise-free one).
+    sc = vary(
+        lesson,
+        force_sensor__noise_std=2.0,
+        simulation__duration=30.0,
+        control__hybrid_duty=0.5,
+        control__hybrid_period=4,
+        simulation__seed=5,
+    )
+    gain = noise_gain(sc, Architecture.HYBRID)
+    assert gain is not None and gain > 0
+    x_eq = simulate(vary(sc, force_sensor__noise_std=0.0), "hybrid").final_position
+    start = vary(sc, simulation__initial_position=x_eq)
+    noisy = simulate(start, "hybrid").u
+    clean = simulate(vary(start, force_sensor__noise_std=0.0), "hybrid").u
+    du = (noisy - clean)[len(noisy) // 3 :]
+    assert np.sqrt(np.mean(du**2)) == pytest.approx(gain * 2.0, rel=0.05)

@@ -67,7 +67,9 @@ def _worst_over_range(path: Path, params: dict) -> float:
 
 CASES = {
     # K_d = 0 (written as joint_damping), one sample of delay, the human-arm ranges.
-    "hand_guiding": ("hand_guiding.toml", {}),
+    # Without the example's passivity requirement: no law that reads the force sensor
+    # has a passive sampled port (issue 10), so with it the export refuses.
+    "hand_guiding": ("hand_guiding.toml", {"task.passive_required": False}),
     # A stiffness range over two decades, position-only command interface.
     "lesson_admittance_position_only": (
         "lesson_admittance.toml",

@@ -34,7 +34,10 @@ def test_json_fields_for_every_architecture():
     assert imp["steady_state"]["force"] < 0  # f_ext on the robot
     assert imp["sampled"]["required_damping"] == pytest.approx(200 * 0.001 / 2 + 30)
     assert imp["sampled"]["passivity"]["exact"] is True
-    assert data["admittance"]["sampled"]["passivity"]["exact"] is False
+    adm = data["admittance"]["sampled"]
+    # Admittance reads the force sensor, whose reading holds D_r v: no damping suffices.
+    assert adm["passive"] is False and adm["required_damping"] is None
+    assert adm["passivity"]["witness"]["mean_power"] < 0
 
 
 def test_infeasible_architecture_has_its_reason():

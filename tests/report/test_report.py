@@ -258,7 +258,8 @@ def test_report_data_is_the_library_on_the_tuned_scenarios():
         assert xs[0] <= 0.1 * data.stiffness_range[0] * (1 + 1e-9)
         assert xs[-1] >= 10 * data.stiffness_range[1] * (1 - 1e-9)
     hybrid = data.part(Architecture.HYBRID)
-    assert hybrid is not None and hybrid.map.passive is None
+    # The hybrid reads the force sensor: its sampled port is passive nowhere (issue 10).
+    assert hybrid is not None and hybrid.map.passive is not None and not hybrid.map.passive.any()
     imp = data.part("impedance")
     assert imp is not None and imp.map.passive is not None
     # The port's passivity does not depend on the environment: constant along K_e.
@@ -276,6 +277,10 @@ def test_energy_plot_with_the_passivity_controller():
     assert len(adm.transients) == 1 and adm.transients[0].label == "nominal"
     text = render_html(data)
     assert 'id="fig-energy"' in text and "observed energy (J)" in text
+    # Every sampled "not passive" shows its witness (issue 10; energy checked in
+    # tests/analysis/test_sampled_port.py against an independent port simulation).
+    w = adm.analysis.sampled.passivity.witness
+    assert w is not None and w.power < 0 and html.escape(w.describe()) in text
     assert text.count('<figure class="fig') == figure_count(data)
 
 

@@ -23,13 +23,11 @@ import numpy as np
 
 from compliant.analysis.maps import (
     PASSIVE_CHUNK,
-    PERIODIC_PORT,
     check_key,
     evaluate_grid,
     make_axis,
     passive_of,
     passivity_method,
-    periodic,
     stability_of,
     validate_value,
 )
@@ -269,8 +267,6 @@ def limits(
         raise ParameterError(f"--range {lo:g}:{hi:g}: need finite LO < HI")
     if scan < 3:
         raise ParameterError(f"scan = {scan}: need at least 3 points")
-    if passive and periodic(scenario, arch, sampled):
-        passive = False
     fn = _flags(scenario, arch, key, sampled, passive, executor)
     names = ("stable", "passive") if passive else ("stable",)
     if kind == "int":
@@ -352,8 +348,6 @@ def _result(
     passive: bool,
 ) -> Limits:
     method = passivity_method(ParameterBatch(scenario), arch, sampled) if passive else None
-    if not passive and periodic(scenario, arch, sampled):
-        method = PERIODIC_PORT
     return Limits(
         key=key,
         architecture=arch,

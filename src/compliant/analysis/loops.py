@@ -235,7 +235,7 @@ def port_model(
 
 
 def noise_loop(
-    pb: ParameterBatch, arch: Architecture | str
+    pb: ParameterBatch, arch: Architecture | str, phase: int | None = None
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Sampled loop in contact from sensor noise (N, added to the measured force)
     to the actuator force ``u`` (N) at the samples: ``(A, B, C, D)``, batched.
@@ -243,11 +243,12 @@ def noise_loop(
     ``u`` is the applied command (ideal torque loop), the torque loop's state,
     or the hardware servo ``Kp (x_c - x) + Kv (v_c - v)`` on the applied
     ``(x_c, v_c)`` (position hardware); the applied command is the computed one
-    delayed ``d`` samples (the last slot of the delay line).
+    delayed ``d`` samples (the last slot of the delay line). A periodic
+    controller needs ``phase``: the map of one sample in that phase.
     """
     arch = Architecture(arch)
     ctrl = architecture(arch).controller(pb, sampled=True)
-    if len(ctrl.phases) > 1:
+    if len(ctrl.phases) > 1 and phase is None:
         raise ValueError("noise_loop of a periodic controller is not time-invariant")
     structure = plant_structure(pb.scenario)
     par = plant_parameters(pb)
@@ -258,7 +259,7 @@ def noise_loop(
     ef = np.zeros(S + (6, 1))
     ef[..., 2, 0] = 1.0
     Phi, G = zoh_discretize(Ap, Bp, pb.get("control.sample_time"))
-    A, B, Cw, Dw = _assemble(Phi, G[..., :n_w], np.zeros(S + (n_p, 1)), ctrl, 0, Mp, ef, S)
+    A, B, Cw, Dw = _assemble(Phi, G[..., :n_w], np.zeros(S + (n_p, 1)), ctrl, phase or 0, Mp, ef, S)
     d = ctrl.delay_steps
     n = A.shape[-1]
     if d:

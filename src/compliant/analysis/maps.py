@@ -717,13 +717,6 @@ def stability_of(
     return {"stable": ext.stable, "spectral_radius" if sampled else "max_real_part": val}
 
 
-#: Why a sampled periodic (hybrid) loop has no passive flags.
-PERIODIC_PORT = (
-    "no passivity verdict: the sampled port of a periodic (switching) controller is "
-    "not time-invariant"
-)
-
-
 def periodic(scenario: Scenario, arch: Architecture, sampled: bool) -> bool:
     """Whether the sampled controller switches between phases (no LTI port)."""
     if not sampled:
@@ -735,15 +728,7 @@ def passivity_method(pb: ParameterBatch, arch: Architecture, sampled: bool) -> s
     """Name of the criterion :func:`compliant.analysis.port.passive_flags` applies."""
     from compliant.analysis import port
 
-    if periodic(pb.scenario, arch, sampled):
-        return PERIODIC_PORT
-    if not sampled:
-        return port.CONTINUOUS
-    return (
-        port.EXACT_SAMPLED
-        if port.colgate_schenkel_applies(pb, arch) is None
-        else port.APPROX_SAMPLED
-    )
+    return port.passivity_method(pb, arch, sampled)
 
 
 def passive_of(
@@ -802,9 +787,6 @@ def stability_map(
     n = int(np.prod(grid_shape(x, y)))
     groups = _groups(scenario, x, y, GROUP_BY_VALUE)
     method = None
-    if passive and any(periodic(g.scenario, arch, sampled) for g in groups):
-        passive = False
-        method = PERIODIC_PORT
     passes = 2 if passive else 1
 
     def prog(offset: int) -> Callable[[int, int], None] | None:

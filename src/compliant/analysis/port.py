@@ -1,61 +1,168 @@
 """Passivity of the robot's interaction port ``(f_ext, v)`` for an architecture.
 
-Which criterion gives each verdict:
+Which criterion gives each verdict (docs/conventions.md, "Passivity"):
 
 - **continuous** (ideal controller): positive-realness of the port admittance
   ``Y_r = V / F_ext`` of the robot alone (poles plus a dense frequency test),
   exact for the LTI model.
-- **sampled**, impedance on ideal torque hardware whose law uses only the
-  sampled position (backward-difference velocity, no force feedback): the
-  Colgate-Schenkel (1997) criterion ``D_r > required_damping`` for the discrete
-  law ``H(z) = -U(z)/X(z)`` (delay, filters included): exact.
-- **sampled**, every other case (admittance, force feedback, a measured
-  velocity, a finite torque loop): no exact sampled-data criterion applies;
-  the verdict is the positive-real test of the sampled port with the port
-  force held over each sample and the displacement over that sample as the
-  output (:func:`energy_port`: ``f_k (x[k+1] - x[k])`` is then exactly the
-  energy delivered), labelled as such (``exact = False``): it is exact for
-  piecewise-constant port forces, not for every continuous force.
-  ``required_damping`` is then the smallest physical damping ``D_r`` that
-  passes that test (bisection).
+- **sampled**, a law that reads the sampled position only (impedance without
+  force feedback, backward-difference velocity, any delay and torque loop):
+  the harmonic criterion of Colgate and Schenkel (1997). Over the harmonics
+  ``omega_n = omega + 2 pi n / T_s`` of a continuous port velocity, the energy
+  into the port is ``D_r |V|^2 + Re(V^H c b^H V)``, where the sampler sees
+  ``b^H V`` (``b_n = -1/(j omega_n T_s)``, aliasing of the integrated velocity) and the
+  held, lagged command returns ``c_n = L(j omega_n) ZOH(j omega_n) H(e^{j omega T_s}) / T_s``
+  (``L``: the actuator path from command to port force, ``-1`` for an ideal
+  torque loop, ``-omega_tau/(s + omega_tau)`` for a first-order one; ``H``: the
+  law on sampled position, delay included). The rank-two Hermitian form gives
+  the exact requirement
+  ``D_r > sup_omega (sqrt(|b|^2 |c|^2 - Im(b^H c)^2) - Re(b^H c)) / 2``,
+  which is Colgate and Schenkel's ``(T/2) Re{(1 - e^{-j omega T}) H} / (1 - cos omega T)``
+  when ``L = -1`` (then ``c`` is parallel to ``b``), plus their conditions that
+  ``H`` be stable and the static stiffness ``K_r + H(1)`` be non-negative.
+  The harmonic sums are in closed form (partial fractions of ``L``).
+- **sampled**, a law that reads the sampled *velocity* (measured velocity, or
+  a force sensor whose reading contains the damping force ``(D_r + K_v) v``:
+  admittance, inertia shaping, the hybrid): not passive for any damping. An
+  ideal sampler of the velocity sees a pulse of width ``h`` before ``t_k`` at
+  full height while the pulse costs only ``D_r V^2 h`` of dissipation; the
+  command it provokes then does work ``~ V w T_s`` against a slow motion ``w``,
+  so for every finite damping a short enough pulse extracts energy. The
+  verdict comes with a witness from the lifted port
+  (:mod:`compliant.analysis.lifted`), whose required damping grows without
+  bound with the sub-step count ``N`` (like ``D_d sqrt(N) / 2`` for a measured
+  velocity; a force reading ``D_r v`` fed back with gain ``g`` extracts energy
+  once ``h < g^2 T_s / 4`` whatever ``D_r``).
+- **sampled**, any other law (e.g. a force reading with ``D_r = K_v = 0``):
+  positive-realness of the lifted port, ``N`` doubled until two successive
+  verdicts agree (:data:`LIFTED_STEPS`).
 
-Everything is evaluated on state-space frequency responses (batched over
-grids, stacked solves), never on transfer-function coefficients.
+Every "not passive" sampled verdict carries a :class:`Witness`: a periodic
+port motion, piecewise linear over ``T_s / N``, that extracts energy at the
+scenario's own parameters.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import TYPE_CHECKING
+import math
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from compliant._lazy import deferred
+from compliant._threads import single_threaded_blas
+from compliant.analysis.lifted import LiftedPort, graded, lifted_port
 from compliant.analysis.loops import port_model
-from compliant.analysis.passivity import (
-    PassivityResult,
-    colgate_schenkel,
-)
 from compliant.controllers.base import architecture
 from compliant.models.batch import ParameterBatch
-from compliant.models.parameters import Architecture, Interface, VelocityEstimate
+from compliant.models.parameters import Architecture, Interface
+from compliant.models.plant import mode_matrices, plant_parameters, plant_structure
 
-if TYPE_CHECKING:
-    import control
-else:
-    control = deferred("control")
-
-EXACT_SAMPLED = "Colgate-Schenkel 1997 sampled-data criterion"
-APPROX_SAMPLED = (
-    "held-force energy test (positive-real test of the sampled port for a port force held "
-    "over each sample; no exact sampled-data criterion applies)"
+HARMONIC = (
+    "Colgate-Schenkel 1997 harmonic criterion (exact for a law on sampled position; "
+    "actuator path included)"
 )
+SAMPLER = (
+    "ideal sampler of the port velocity: not passive for any damping (witness from the lifted port)"
+)
+LIFTED = "positive-real test of the lifted port (motion piecewise linear over T_s/N)"
 CONTINUOUS = "positive-real test of the port admittance (continuous, ideal controller)"
+#: Kept for callers that name the exact sampled method.
+EXACT_SAMPLED = HARMONIC
+
+#: Sub-step counts tried by the lifted test and the witness search.
+LIFTED_STEPS = (1, 2, 4, 8, 16, 32, 64, 128)
+#: Peak port speed of a reported witness motion, m/s.
+WITNESS_SPEED = 0.01
+
+
+@dataclass(frozen=True)
+class Witness:
+    """A port motion that extracts energy from a sampled port.
+
+    The port velocity over sub-step ``i`` of period ``k`` is
+    ``Re(velocity[i] e^{j theta k})`` (m/s), constant over each sub-step of
+    ``fractions[i % N] sample_time`` (motion piecewise linear), from rest.
+
+    Attributes
+    ----------
+    sub_steps : int
+        ``N`` per sample.
+    period : int
+        Samples per period of the port (``control.hybrid_period`` for the hybrid).
+    sample_time : float
+        ``T_s``, s.
+    theta : float
+        Phase advance per period, rad, in ``(0, pi]``.
+    velocity : ndarray of complex
+        Sub-step velocity amplitudes over one period, m/s (peak speed
+        :data:`WITNESS_SPEED`).
+    power : float
+        Mean power into the port in the periodic steady state, W (negative:
+        the motion extracts ``-power`` joules per second).
+    fractions : ndarray
+        Sub-step lengths as fractions of ``T_s`` (uniform ``1/N``, or graded
+        towards the sample instant).
+    """
+
+    sub_steps: int
+    period: int
+    sample_time: float
+    theta: float
+    velocity: np.ndarray
+    power: float
+    fractions: np.ndarray = field(default_factory=lambda: np.ones(1))
+
+    @property
+    def frequency(self) -> float:
+        """``theta / (period T_s)``, rad/s."""
+        return self.theta / (self.period * self.sample_time)
+
+    def motion(self, periods: int) -> np.ndarray:
+        """Sub-step velocities over ``periods`` periods, shape ``(periods, P N)``, m/s."""
+        k = np.arange(periods)[:, None]
+        return np.real(self.velocity[None, :] * np.exp(1j * self.theta * k))
+
+    def _grid(self) -> str:
+        f = self.fractions
+        if np.allclose(f, f[0]):
+            return f"T_s/{self.sub_steps}"
+        return f"{self.sub_steps} sub-steps per sample down to {f.min():.3g} T_s"
+
+    def describe(self) -> str:
+        """One sentence: the motion, its frequency, peak speed and the power it extracts."""
+        return (
+            f"witness: a port motion piecewise linear over {self._grid()} at "
+            f"{self.frequency / (2 * math.pi):.4g} Hz, peak speed "
+            f"{1e3 * float(np.abs(self.velocity).max()):.3g} mm/s, extracts "
+            f"{-self.power:.3g} W from the port"
+        )
+
+    def as_dict(self) -> dict[str, object]:
+        return {
+            "description": self.describe(),
+            "motion": "port velocity Re(velocity[i] exp(j theta k)) on sub-step i of period k, "
+            "held over sub_step_fractions[i] sample_time (position piecewise linear), from rest",
+            "sub_steps": self.sub_steps,
+            "sub_step_fractions": [float(f) for f in self.fractions],
+            "period_samples": self.period,
+            "theta": self.theta,
+            "frequency": self.frequency,
+            "velocity_re": [float(v) for v in self.velocity.real],
+            "velocity_im": [float(v) for v in self.velocity.imag],
+            "mean_power": self.power,
+        }
 
 
 @dataclass(frozen=True)
 class PortPassivity:
-    """Passivity verdict of one port, with the method that produced it."""
+    """Passivity verdict of one port, with the method that produced it.
+
+    ``margin`` is ``D_r - required_damping`` (N s/m) for the damping criteria,
+    else the smallest eigenvalue of the port's Hermitian part (N s/m for the
+    lifted port, m/(N s) for the continuous admittance). ``convergence`` says
+    how the numbers were established; ``witness`` is set for every sampled
+    "not passive".
+    """
 
     passive: bool
     method: str
@@ -64,38 +171,8 @@ class PortPassivity:
     margin: float
     critical_frequency: float
     note: str = ""
-
-    @staticmethod
-    def of(
-        r: PassivityResult, method: str, exact: bool, required: float | None = None, note: str = ""
-    ) -> PortPassivity:
-        req = r.required_damping if required is None else required
-        return PortPassivity(
-            bool(r.passive),
-            method,
-            exact,
-            req,
-            float(r.margin),
-            float(r.critical_frequency),
-            note or r.note,
-        )
-
-
-def colgate_schenkel_applies(pb: ParameterBatch, arch: Architecture) -> str | None:
-    """None if the exact criterion applies, else why not (one sentence)."""
-    sc = pb.scenario
-    if arch is not Architecture.IMPEDANCE:
-        return (
-            f"{arch.value} control feeds the sampled force back, which the Colgate-Schenkel "
-            f"criterion (a law on sampled position only) does not cover"
-        )
-    if sc.control.force_feedback:
-        return "inertia shaping feeds the sampled force back"
-    if sc.control.velocity_estimate is VelocityEstimate.MEASURED:
-        return "the law uses a measured velocity, not the sampled position"
-    if sc.robot.interface is not Interface.TORQUE or sc.robot.torque_loop.bandwidth_hz > 0:
-        return "a finite torque loop sits between the held command and the device"
-    return None
+    convergence: str = ""
+    witness: Witness | None = field(default=None, compare=False)
 
 
 def position_law(
@@ -124,12 +201,6 @@ def position_law(
     return A, B, C, D
 
 
-def _ss(
-    A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, dt: float | None
-) -> control.StateSpace:
-    return control.ss(A, B, C, D, dt=0 if dt is None else dt)
-
-
 def continuous_passivity(pb: ParameterBatch, arch: Architecture | str) -> PortPassivity:
     """Continuous-time port passivity of one scenario (unbatched ``pb``)."""
     arch = Architecture(arch)
@@ -145,21 +216,391 @@ def continuous_passivity(pb: ParameterBatch, arch: Architecture | str) -> PortPa
     )
 
 
-def sampled_passivity(pb: ParameterBatch, arch: Architecture | str) -> PortPassivity:
-    """Sampled-data port passivity of one scenario, with the method used."""
+# ------------------------------------------------------------ what the law reads
+
+
+def _plant_port(pb: ParameterBatch) -> dict[str, np.ndarray]:
+    """Port-force coefficients of the free plant (batched).
+
+    The port force without inertia is ``f = -M_r (A_1 p + B_1 w)`` (row ``v'`` of
+    the plant): ``c_v`` multiplies the port velocity (``D_r``, plus ``K_v`` on
+    position hardware), ``c_w`` the held command, ``c_o`` the other plant
+    states (torque loop ``u``, driven by ``A_oo``, ``B_ow``).
+    """
+    structure = plant_structure(pb.scenario)
+    par = plant_parameters(pb)
+    A, B = mode_matrices(structure, par, False, 0)
+    n_w = len(structure.inputs)
+    M_r = np.asarray(par.M_r, float)[..., None]
+    return {
+        "c_v": -M_r[..., 0] * A[..., 1, 1],
+        "c_w": -M_r * B[..., 1, :n_w],
+        "c_o": -M_r * A[..., 1, 2:],
+        "A_oo": A[..., 2:, 2:],
+        "B_ow": B[..., 2:, :n_w],
+        "A_ov": A[..., 2:, :2],
+        "K_r": np.asarray(par.K_r, float),
+    }
+
+
+def law_reads(pb: ParameterBatch, arch: Architecture | str) -> tuple[np.ndarray, np.ndarray]:
+    """Whether the sampled law uses the measured velocity, and the measured force.
+
+    Read from the controller's own matrices (every phase): a measurement is
+    used when it reaches the command, i.e. when a Markov parameter ``D[:, j]``
+    or ``C A^k B[:, j]`` (``k < n``) of the command block is not zero (a force
+    filter whose output the law ignores does not count). Shapes ``S``.
+    """
+    ctrl = architecture(Architecture(arch)).controller(pb, sampled=True)
+    S = np.broadcast_shapes(pb.shape, ctrl.composed(0).batch_shape)
+    reads = []
+    for col in (1, 2):
+        r = np.zeros(S, bool)
+        for ph in range(len(ctrl.phases)):
+            blk = ctrl.command_block(ph)
+            r = r | np.broadcast_to(np.any(blk.D[..., :, col] != 0.0, axis=-1), S)
+            x = blk.B[..., :, col : col + 1]
+            for _ in range(blk.A.shape[-1]):
+                y = blk.C @ x
+                scale = np.abs(blk.C).max(initial=0.0) * np.abs(x).max(initial=0.0)
+                r = r | np.broadcast_to(np.any(np.abs(y) > 1e-12 * scale, axis=(-2, -1)), S)
+                x = blk.A @ x
+        reads.append(r)
+    return reads[0], reads[1]
+
+
+def sampler_class(pb: ParameterBatch, arch: Architecture | str) -> tuple[np.ndarray, np.ndarray]:
+    """``(reads_velocity, position_only)`` per batch point.
+
+    ``reads_velocity``: the law samples the port velocity, directly (measured
+    velocity) or through a force reading that contains ``c_v v`` with
+    ``c_v = D_r (+ K_v) > 0``. ``position_only``: it reads the position alone
+    (on torque hardware: the harmonic criterion applies).
+    """
+    rv, rf = law_reads(pb, arch)
+    c_v = _plant_port(pb)["c_v"]
+    S = np.broadcast_shapes(rv.shape, np.shape(c_v))
+    vel = np.broadcast_to(rv | (rf & (c_v != 0.0)), S)
+    pos = np.broadcast_to(~rv & ~rf, S)
+    if pb.scenario.robot.interface is not Interface.TORQUE:
+        pos = np.zeros(S, bool)
+    return vel, pos
+
+
+def _sampler_sentence(pb: ParameterBatch, arch: Architecture) -> str:
+    rv, rf = law_reads(pb, arch)
+    what = []
+    if np.any(rv):
+        what.append("the measured velocity")
+    if np.any(rf):
+        what.append("the force sensor, whose reading contains the damping force (D_r + K_v) v")
+    return (
+        f"the law reads the port velocity at the sample instants ({' and '.join(what)}): "
+        "an ideal sampler sees a velocity pulse of width h at full height while the pulse "
+        "dissipates only D_r V^2 h, and the command it provokes does work ~ V w T_s against "
+        "a slow motion w, so a short enough pulse extracts energy whatever the damping "
+        "(the lifted port's required damping grows without bound with its sub-step count N)"
+    )
+
+
+# ------------------------------------------------------------ harmonic criterion
+
+
+def _harmonic_rhs(
+    pb: ParameterBatch, arch: Architecture, theta: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """``R(theta)`` of the harmonic criterion on a grid: ``S + (F,)``; plus stability,
+    static stiffness and the harmonic count used."""
+    A, B, C, D = position_law(pb, arch)
+    pp = _plant_port(pb)
+    T0 = np.asarray(pb.get("control.sample_time"), float)
+    S = np.broadcast_shapes(A.shape[:-2], np.shape(T0), pp["c_v"].shape)
+    A, B, C, D = (np.broadcast_to(X, S + X.shape[-2:]) for X in (A, B, C, D))
+    T = np.broadcast_to(T0, S)[..., None]
+    z = np.exp(1j * theta)
+    Hw = -_freq_response(A, B, C, D, np.broadcast_to(z, S + z.shape))
+    # 1 - e^{-j theta} without cancellation near theta = 0 (the supremum is often its limit).
+    kappa = (2.0 * np.sin(0.5 * theta) ** 2 + 1j * np.sin(theta)) * Hw / T
+    S2 = T**2 / (4.0 * np.sin(0.5 * theta) ** 2)
+    c_w = np.broadcast_to(pp["c_w"][..., 0], S)[..., None]
+    n_o = pp["A_oo"].shape[-1]
+    if n_o > 1 or np.any(pp["A_ov"] != 0.0):
+        raise ValueError("the harmonic criterion needs at most one first-order actuator state")
+    q1 = np.zeros(S + theta.shape, complex)
+    q2 = np.zeros(S + theta.shape)
+    M = 0
+    if n_o == 1:
+        # L~(s) = beta / (s - a): the harmonic sums in closed form (partial fractions and
+        # sum_n 1/(z + 2 pi j n) = coth(z/2)/2, sum_n 1/((x + 2 pi n)^2 + c^2)
+        # = sinh(c) / (2 c (cosh c - cos x))), written with e^{-c} so a fast loop
+        # (c = omega_tau T_s in the hundreds) cannot overflow.
+        a = np.broadcast_to(pp["A_oo"][..., 0, 0], S)[..., None]
+        beta = np.broadcast_to(pp["c_o"][..., 0] * pp["B_ow"][..., 0, 0], S)[..., None]
+        c = -a * T
+        e = np.exp(-(c + 1j * theta))
+        coth = (1.0 + e) / (1.0 - e)
+        s1 = -1j * 0.5 * T / np.tan(0.5 * theta)  # sum 1/s_n, s_n = j omega_n
+        s_lag = 0.5 * T * coth  # sum 1/(s_n - a)
+        q1 = -beta * (-s1 / a**2 + S2 / a + s_lag / a**2)
+        ec = np.exp(-c)
+        ratio = (1.0 - ec**2) / (1.0 + ec**2 - 2.0 * ec * np.cos(theta))  # sinh/(cosh - cos)
+        q2 = (beta / a) ** 2 * (S2 - T**2 * ratio / (2.0 * c))
+    # S2 |kappa|^2 Q2 - Im(kappa Q1)^2 with Q1 = c_w S2 + q1, Q2 = c_w^2 S2 + 2 c_w Re q1 + q2,
+    # expanded so that the dominant c_w^2 S2^2 |kappa|^2 - (c_w S2 Im kappa)^2 = (c_w S2 Re kappa)^2
+    # is formed without cancellation.
+    kq = kappa * q1
+    disc = (
+        (c_w * S2 * kappa.real) ** 2
+        + S2 * np.abs(kappa) ** 2 * (2.0 * c_w * q1.real + q2)
+        - 2.0 * c_w * S2 * kappa.imag * kq.imag
+        - kq.imag**2
+    )
+    rhs = 0.5 * (np.sqrt(np.maximum(disc, 0.0)) + c_w * S2 * kappa.real + kq.real)
+    if A.shape[-1]:
+        unstable = (np.abs(np.linalg.eigvals(A)) > 1.0 + 1e-12).any(axis=-1)
+    else:
+        unstable = np.zeros(S, bool)
+    H1 = _freq_response(A, B, C, D, np.ones(S + (1,), complex))[..., 0].real
+    static = np.broadcast_to(pp["K_r"], S) + H1
+    return rhs, np.asarray(unstable, bool), static, M
+
+
+def _theta_grid(n_freq: int) -> np.ndarray:
+    return np.unique(
+        np.concatenate(
+            [np.geomspace(1e-6 * np.pi, np.pi, n_freq // 4), np.linspace(0.0, np.pi, n_freq)[1:]]
+        )
+    )
+
+
+def required_damping(
+    pb: ParameterBatch, arch: Architecture | str, n_freq: int = 2000
+) -> np.ndarray:
+    """Physical damping the port needs (N s/m) over a batch, harmonic criterion.
+
+    ``sup`` of the right-hand side on a grid of ``0 < omega T_s <= pi``;
+    infinity where ``H`` is unstable or the static stiffness ``K_r + H(1)`` is
+    negative. Only for laws on sampled position on torque hardware
+    (:func:`sampler_class`); elsewhere the required damping is infinite (a
+    sampled velocity) or not a damping criterion.
+    """
     arch = Architecture(arch)
+    _, pos = sampler_class(pb, arch)
+    if not np.any(pos):
+        raise ValueError("the law reads more than the sampled position: no damping criterion")
+    rhs, unstable, static, _ = _harmonic_rhs(pb, arch, _theta_grid(n_freq))
+    req = np.maximum(rhs.max(axis=-1), 0.0)
+    return np.where(unstable | (static < 0.0), np.inf, req)
+
+
+def _harmonic_verdict(pb: ParameterBatch, arch: Architecture, n_freq: int = 1000) -> PortPassivity:
+    from compliant.analysis.passivity import _refine
+
     T = float(pb.get("control.sample_time"))
-    why = colgate_schenkel_applies(pb, arch)
-    if why is None:
-        H = _ss(*position_law(pb, arch), T)
-        r = colgate_schenkel(H, float(pb.get("robot.damping")), sample_time=T)
-        return PortPassivity.of(r, EXACT_SAMPLED, True)
-    ok, margin, w = _pr_test(*energy_port(pb, arch), T, n_freq=4000)
-    req = _required_damping_bisect(pb, arch)
-    return PortPassivity(bool(ok), APPROX_SAMPLED, False, req, float(margin), float(w), why)
+    Dr = float(pb.get("robot.damping"))
+    grid = _theta_grid(n_freq)
+    rhs, unstable, static, M = _harmonic_rhs(pb, arch, grid)
+    conv = (
+        "harmonic sums over every n in closed form (partial fractions of the first-order "
+        f"actuator path); supremum over {grid.size} frequencies of 0 < omega T_s <= pi, "
+        "refined by bounded Brent"
+    )
+    if bool(unstable):
+        return PortPassivity(
+            False, HARMONIC, True, math.inf, -math.inf, 0.0,
+            "the law on sampled position is unstable: no damping makes the port passive", conv,
+        )  # fmt: skip
+    if float(static) < 0.0:
+        return PortPassivity(
+            False, HARMONIC, True, math.inf, -math.inf, 0.0,
+            f"negative static stiffness K_r + H(1) = {float(static):.6g} N/m: a slow "
+            "displacement extracts energy whatever the damping", conv,
+        )  # fmt: skip
+
+    def f(th: np.ndarray) -> np.ndarray:
+        return _harmonic_rhs(pb, arch, np.atleast_1d(th))[0]
+
+    th, req = _refine(f, grid, rhs, largest=True)
+    req = max(float(req), 0.0)
+    passive = Dr > req
+    note = ""
+    if abs(Dr - req) <= 1e-9 * max(req, Dr, 1e-300):
+        note = "the damping equals the required damping to rounding: marginal, reported not passive"
+    return PortPassivity(passive, HARMONIC, True, req, Dr - req, th / T, note, conv)
 
 
-# ---------------------------------------------------------------- batched grids
+# ------------------------------------------------------------ lifted port, witnesses
+
+
+def _lifted_min(L: LiftedPort, n_theta: int = 96) -> tuple[float, float, np.ndarray, np.ndarray]:
+    """``(lambda_min, theta, eigenvector, G)`` of ``Herm G`` over ``0 < theta <= pi``."""
+    from compliant.analysis.passivity import _refine
+
+    grid = np.unique(
+        np.concatenate(
+            [np.geomspace(1e-4 * np.pi, np.pi, n_theta // 3), np.linspace(0, np.pi, n_theta)[1:]]
+        )
+    )
+    lam, _ = L.hermitian_min(grid)
+    th, val = _refine(lambda t: L.hermitian_min(np.atleast_1d(t))[0], grid, lam, largest=False)
+    if np.pi - th < 1e-6:
+        # At (or rounding-close to) Nyquist the witness is the real alternating motion.
+        th = float(np.pi)
+    lam1, U = L.hermitian_min(np.array([th]))
+    return float(lam1[0]), float(th), U[0], L.response(np.array([th]))[0]
+
+
+def _witness_of(L: LiftedPort, th: float, phi: np.ndarray, G: np.ndarray) -> Witness:
+    """The real periodic motion of the eigenvector ``phi`` (energy coordinates) at ``th``."""
+    if abs(th - np.pi) < 1e-12:
+        phi = np.real(phi * np.exp(-1j * np.angle(phi[np.argmax(np.abs(phi))])))
+        phi = phi / np.linalg.norm(phi)
+        th = math.pi
+    # Mean energy per period of Re(phi e^{j th k}): (1/2) Re(phi^H G phi), plus the
+    # non-averaging term at th = pi, where the signal is real and alternating.
+    e = 0.5 * np.real(np.conj(phi) @ G @ phi)
+    if th == math.pi:
+        e += 0.5 * np.real(phi @ G @ phi)
+    v = phi / np.sqrt(L.steps)
+    scale = WITNESS_SPEED / float(np.abs(v).max())
+    power = e * scale**2 / (L.period * L.sample_time)
+    return Witness(
+        L.sub_steps, L.period, L.sample_time, th, (v * scale).astype(complex), float(power),
+        L.fractions.copy(),
+    )  # fmt: skip
+
+
+#: Sub-step grids the witness search tries: uniform, then graded towards the
+#: sample instant (last sub-step ``2^-m T_s``) for the short pulses that an ideal
+#: velocity or force sampler lets through.
+WITNESS_GRIDS: tuple[int | tuple[float, ...], ...] = (
+    *LIFTED_STEPS[:7],
+    *(tuple(graded(m)) for m in (6, 12, 18, 24, 32, 40, 48)),
+)
+
+
+def find_witness(
+    pb: ParameterBatch, arch: Architecture | str, grids: tuple = WITNESS_GRIDS
+) -> Witness | None:
+    """A port motion that extracts energy at the scenario's parameters, or None.
+
+    The lifted port on each sub-step grid in turn (:data:`WITNESS_GRIDS`) is
+    searched for a negative eigenvalue of its Hermitian part; the eigenvector, a
+    periodic piecewise-linear motion, is the witness.
+    """
+    arch = Architecture(arch)
+    with single_threaded_blas():
+        for grid in grids:
+            L = lifted_port(pb, arch, np.asarray(grid) if np.ndim(grid) else int(grid))
+            lam, th, phi, G = _lifted_min(L)
+            scale = max(float(np.abs(G).max()), 1e-300)
+            if lam < -1e-9 * scale:
+                return _witness_of(L, th, phi, G)
+    return None
+
+
+def sampled_passivity(pb: ParameterBatch, arch: Architecture | str) -> PortPassivity:
+    """Sampled-data port passivity of one scenario, with the method used and a witness."""
+    arch = Architecture(arch)
+    vel, pos = (bool(v) for v in sampler_class(pb, arch))
+    periodic = len(architecture(arch).controller(pb, sampled=True).schedule) > 1
+    if pos and not periodic:
+        p = _harmonic_verdict(pb, arch)
+        if p.passive:
+            return p
+        w = find_witness(pb, arch)
+        return PortPassivity(
+            p.passive, p.method, p.exact, p.required_damping, p.margin, p.critical_frequency,
+            p.note, p.convergence, w,
+        )  # fmt: skip
+    if vel:
+        w = find_witness(pb, arch)
+        conv = "no finite damping (ideal-sampler argument); " + (
+            f"witness found in the lifted port at N = {w.sub_steps} sub-steps per sample"
+            if w is not None
+            else f"no witness found up to N = {LIFTED_STEPS[-1]} sub-steps"
+        )
+        return PortPassivity(
+            False, SAMPLER, True, math.inf, -math.inf,
+            w.frequency if w is not None else math.nan,
+            _sampler_sentence(pb, arch), conv, w,
+        )  # fmt: skip
+    return _lifted_verdict(pb, arch)
+
+
+def _lifted_verdict(pb: ParameterBatch, arch: Architecture) -> PortPassivity:
+    """Lifted positive-real test, ``N`` doubled until two successive verdicts agree."""
+    T = float(pb.get("control.sample_time"))
+    prev: bool | None = None
+    with single_threaded_blas():
+        for N in LIFTED_STEPS:
+            L = lifted_port(pb, arch, N)
+            lam, th, phi, G = _lifted_min(L)
+            unstable = bool(np.abs(np.linalg.eigvals(L.A)).max() > 1.0 + 1e-9)
+            scale = max(float(np.abs(G).max()), 1e-300)
+            ok = (lam >= -1e-9 * scale) and not unstable
+            if not ok:
+                w = _witness_of(L, th, phi, G) if lam < -1e-9 * scale else None
+                return PortPassivity(
+                    False, LIFTED, True, math.inf, lam, th / (L.period * T),
+                    "the lifted port extracts energy" if w else "the lifted port is unstable",
+                    f"not positive real at N = {N} sub-steps per sample", w,
+                )  # fmt: skip
+            if prev is not None and N >= 4:
+                break
+            prev = ok
+    return PortPassivity(
+        True, LIFTED, False, 0.0, lam, th / (L.period * T),
+        "passive for every motion piecewise linear over T_s/N with the damping the sensor "
+        "reads as zero; any physical damping makes the force reading contain the velocity",
+        f"positive real at N = 1..{N} sub-steps per sample",
+    )  # fmt: skip
+
+
+def passive_flags(
+    pb: ParameterBatch, arch: Architecture | str, sampled: bool, n_freq: int = 800
+) -> np.ndarray:
+    """Port passivity over a whole batch (shape ``pb.shape``), same methods as above."""
+    arch = Architecture(arch)
+    if not sampled:
+        ok, _, _ = _pr_test(*port_model(pb, arch, sampled=False), None, n_freq)
+        return ok
+    vel, pos = sampler_class(pb, arch)
+    S = np.broadcast_shapes(vel.shape, pb.shape)
+    vel, pos = np.broadcast_to(vel, S), np.broadcast_to(pos, S)
+    out = np.zeros(S, bool)
+    if np.any(pos):
+        req = required_damping(pb, arch, n_freq=n_freq)
+        Dr = np.broadcast_to(np.asarray(pb.get("robot.damping"), float), S)
+        out |= pos & (Dr > np.broadcast_to(req, S))
+    rest = ~vel & ~pos
+    for idx in np.ndindex(S):
+        if not rest[idx]:
+            continue
+        one = ParameterBatch(
+            pb.scenario,
+            {k: np.asarray(np.broadcast_to(v, S)[idx]) for k, v in pb.overrides.items()},
+        )
+        out[idx] = _lifted_verdict(one, arch).passive
+    return out
+
+
+def passivity_method(pb: ParameterBatch, arch: Architecture | str, sampled: bool) -> str:
+    """Name of the criterion (or criteria) :func:`passive_flags` applies to ``pb``."""
+    if not sampled:
+        return CONTINUOUS
+    vel, pos = sampler_class(pb, arch)
+    names = []
+    if np.any(pos):
+        names.append(HARMONIC)
+    if np.any(vel):
+        names.append(SAMPLER)
+    if np.any(~vel & ~pos):
+        names.append(LIFTED)
+    return "; ".join(names)
+
+
+# ---------------------------------------------------------------- helpers
 
 
 def energy_port(
@@ -255,81 +696,3 @@ def _pr_test(
     i = np.argmin(re, axis=-1)
     w = np.angle(s)[i] / np.asarray(T, float) if T is not None else s.imag[i]
     return poles_ok & ok, np.take_along_axis(re, i[..., None], -1)[..., 0], w
-
-
-def passive_flags(
-    pb: ParameterBatch, arch: Architecture | str, sampled: bool, n_freq: int = 800
-) -> np.ndarray:
-    """Port passivity over a whole batch (shape ``pb.shape``), same methods as above."""
-    arch = Architecture(arch)
-    if sampled and colgate_schenkel_applies(pb, arch) is None:
-        req = required_damping(pb, arch, n_freq=n_freq)
-        Dr = np.broadcast_to(np.asarray(pb.get("robot.damping"), float), req.shape)
-        return Dr > req
-    if sampled:
-        ok, _, _ = _pr_test(
-            *energy_port(pb, arch), np.asarray(pb.get("control.sample_time")), n_freq
-        )
-    else:
-        ok, _, _ = _pr_test(*port_model(pb, arch, sampled=False), None, n_freq)
-    return ok
-
-
-def required_damping(
-    pb: ParameterBatch, arch: Architecture | str, n_freq: int = 2000
-) -> np.ndarray:
-    """Colgate-Schenkel required physical damping over a batch (N s/m).
-
-    ``sup_w (T/2) Re{(1 - e^{-jwT}) H(e^{jwT})} / (1 - cos wT)`` on a grid of
-    ``0 < w T <= pi`` (the ``w -> 0`` end by its limit at the first grid
-    point); infinity where ``H`` is unstable or has negative static stiffness
-    (see :func:`compliant.analysis.passivity.colgate_schenkel`). Only where the
-    criterion applies (:func:`colgate_schenkel_applies`).
-    """
-    arch = Architecture(arch)
-    why = colgate_schenkel_applies(pb, arch)
-    if why is not None:
-        raise ValueError(why)
-    A, B, C, D = position_law(pb, arch)
-    S = np.broadcast_shapes(A.shape[:-2], np.shape(pb.get("control.sample_time")))
-    A, B, C, D = (np.broadcast_to(M, S + M.shape[-2:]) for M in (A, B, C, D))
-    T = np.broadcast_to(np.asarray(pb.get("control.sample_time"), float), S)
-    wT = np.linspace(np.pi / n_freq, np.pi, n_freq)
-    z = np.exp(1j * wT)
-    H = _freq_response(A, B, C, D, np.broadcast_to(z, S + z.shape))
-    rhs = 0.5 * T[..., None] * np.real((1.0 - np.conj(z)) * H) / (1.0 - np.cos(wT))
-    req = rhs.max(axis=-1)
-    if A.shape[-1]:
-        unstable = (np.abs(np.linalg.eigvals(A)) > 1.0 + 1e-12).any(axis=-1)
-    else:
-        unstable = np.zeros(S, bool)
-    H1 = _freq_response(A, B, C, D, np.ones(S + (1,), complex))[..., 0].real
-    return np.where(unstable | (H1 < 0), np.inf, req)
-
-
-def _required_damping_bisect(
-    pb: ParameterBatch, arch: Architecture, iters: int = 40
-) -> float | None:
-    """Smallest ``D_r`` passing the discrete-equivalent test (None if none <= 1e6 N s/m)."""
-
-    def ok(Dr: float) -> bool:
-        p = ParameterBatch(pb.scenario, {**pb.overrides, "robot.damping": np.asarray(Dr)})
-        return bool(passive_flags(p, arch, sampled=True))
-
-    hi = max(float(pb.get("robot.damping")), 1.0)
-    while not ok(hi):
-        hi *= 4.0
-        if hi > 1e6:
-            return None
-    lo = 0.0
-    if ok(lo):
-        return 0.0
-    for _ in range(iters):
-        mid = 0.5 * (lo + hi)
-        if ok(mid):
-            hi = mid
-        else:
-            lo = mid
-        if hi - lo <= 1e-6 * hi:
-            break
-    return hi

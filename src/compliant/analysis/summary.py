@@ -86,6 +86,8 @@ def _passivity_dict(p: PortPassivity | None, why: str = "") -> dict[str, Any]:
             "margin": None,
             "critical_frequency": None,
             "note": why,
+            "convergence": None,
+            "witness": None,
         }
     return {
         "method": p.method,
@@ -93,6 +95,8 @@ def _passivity_dict(p: PortPassivity | None, why: str = "") -> dict[str, Any]:
         "margin": p.margin,
         "critical_frequency": p.critical_frequency,
         "note": p.note,
+        "convergence": p.convergence,
+        "witness": None if p.witness is None else p.witness.as_dict(),
     }
 
 
@@ -295,7 +299,8 @@ class SampledAnalysis:
     dominant : DominantMode or None
         Through ``s = ln(z) / (period T_s)``.
     passivity : PortPassivity or None
-        None where no time-invariant port exists (periodic loop); see ``passivity_note``.
+        None only where the test failed numerically (see ``passivity_note``); a periodic
+        loop's port is tested lifted over its period.
     passivity_note : str
     range : RangeStability
     rendered : RenderedImpedance or None
@@ -464,18 +469,12 @@ def _sampled(pb: ParameterBatch, arch: Architecture) -> SampledAnalysis:
     z = z[np.lexsort((-z.imag, -np.abs(z)))]
     rho = float(np.abs(z).max()) ** (1.0 / cl.period)
     periodic = cl.period > 1
-    note = (
-        "the controller is periodic: its port is not time-invariant, so no LTI passivity "
-        "test applies"
-        if periodic
-        else ""
-    )
+    note = ""
     passivity = None
-    if not periodic:
-        try:
-            passivity = sampled_passivity(pb, arch)
-        except np.linalg.LinAlgError as e:
-            note = f"the sampled passivity test failed numerically ({e}): no verdict"
+    try:
+        passivity = sampled_passivity(pb, arch)
+    except np.linalg.LinAlgError as e:
+        note = f"the sampled passivity test failed numerically ({e}): no verdict"
     return SampledAnalysis(
         system=None if periodic else cl.statespace(),
         eigenvalues=z,

@@ -31,6 +31,7 @@ from compliant.analysis.port import PortPassivity, continuous_passivity, sampled
 from compliant.analysis.rendered import rendered_impedance
 from compliant.analysis.steady import steady_state
 from compliant.analysis.summary import range_stability
+from compliant.controllers.base import architecture
 from compliant.models.batch import ParameterBatch
 from compliant.models.parameters import (
     MAX_K,
@@ -114,6 +115,9 @@ def noise_gain(sc: Scenario, arch: Architecture) -> float | None:
     None when the loop is unstable (no stationary variance).
     """
     pb = ParameterBatch(sc)
+    ctrl = architecture(arch).controller(pb, sampled=True)
+    if len(ctrl.schedule) > 1:
+        return _periodic_noise_gain(pb, arch, ctrl.schedule)
     try:
         A, B, C, D = noise_loop(pb, arch)
     except ValueError:
@@ -124,6 +128,35 @@ def noise_gain(sc: Scenario, arch: Architecture) -> float | None:
         return 0.0  # the law does not read the force
     var = float((C @ stationary_covariance(A, B @ B.T) @ C.T + D @ D.T)[0, 0])
     return math.sqrt(max(var, 0.0))
+
+
+def _periodic_noise_gain(
+    pb: ParameterBatch, arch: Architecture, schedule: tuple[int, ...]
+) -> float | None:
+    """RMS over one period of the periodic loop's stationary actuator-force variance.
+
+    Per-sample maps ``(A_k, B_k, C_k, D_k)`` of the phases on the schedule;
+    ``P_{k+1} = A_k P_k A_k' + B_k B_k'``: the period's start covariance solves
+    ``P_0 = Phi P_0 Phi' + Q`` (``Phi`` the monodromy, ``Q`` the noise gathered over
+    one period), then each sample's ``var(u_k) = C_k P_k C_k' + D_k D_k'``.
+    """
+    maps = {ph: noise_loop(pb, arch, phase=ph) for ph in set(schedule)}
+    n = maps[schedule[0]][0].shape[-1]
+    Phi, Q = np.eye(n), np.zeros((n, n))
+    for ph in schedule:
+        A, B, _, _ = maps[ph]
+        Phi, Q = A @ Phi, A @ Q @ A.T + B @ B.T
+    if np.abs(np.linalg.eigvals(Phi)).max() >= 1.0:
+        return None
+    if not any(np.any(m[1]) or np.any(m[3]) for m in maps.values()):
+        return 0.0
+    P = stationary_covariance(Phi, Q)
+    var = []
+    for ph in schedule:
+        A, B, C, D = maps[ph]
+        var.append(float((C @ P @ C.T + D @ D.T)[0, 0]))
+        P = A @ P @ A.T + B @ B.T
+    return math.sqrt(max(float(np.mean(var)), 0.0))
 
 
 def stationary_covariance(A: np.ndarray, Q: np.ndarray, tol: float = 1e-15) -> np.ndarray:
@@ -373,18 +406,13 @@ def evaluate(
     periodic = arch is Architecture.HYBRID
     verdict: PortPassivity | None = None
     note = ""
-    if periodic:
-        note = (
-            "the hybrid's port is periodically time-varying: no LTI passivity test applies, "
-            "so its passivity is not verified"
-        )
-    elif passivity:
+    if passivity:
         verdict = sampled_passivity(pb, arch)
         note = verdict.note
     else:
         note = "not evaluated"
     cont = None if periodic or not passivity else bool(continuous_passivity(pb, arch).passive)
-    gain = None if periodic else noise_gain(sc, arch)
+    gain = noise_gain(sc, arch)
     wn = omega_n(sc, arch)
     rend = (
         rendered_impedance(pb, arch, sampled=not periodic)

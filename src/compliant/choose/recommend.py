@@ -114,6 +114,122 @@ def _unstable_bands(ev: Evaluation) -> str:
     return ", ".join(f"{a:.3g}-{b:.3g} N/m" for a, b in bands)
 
 
+#: Two stiffness margins count as equal when the larger is at most this factor above the smaller.
+MARGIN_TOLERANCE = 1.10
+#: Two rendering errors (fractions) count as equal when they differ by at most this.
+RENDERING_TOLERANCE = 0.02
+
+
+@dataclass(frozen=True)
+class Scores:
+    """The numbers the ranking compares for one candidate."""
+
+    margin: float
+    rendering_error: float
+    changes: int
+    complexity: int
+    off_flowchart: int
+
+
+def _scores(a: Architecture, t: TuneResult, sc: Scenario, flow: FlowPath) -> Scores:
+    ev = t.evaluation
+    assert ev is not None
+    return Scores(
+        ev.stiffness_margin,
+        _fidelity(ev, sc),
+        len(t.changes),
+        COMPLEXITY[a],
+        0 if a in flow.preferred else 1,
+    )
+
+
+def _criteria(known: bool) -> list[tuple[str, Callable[[Scores], float], bool, str]]:
+    """``(name, value, larger_is_better, tolerance text)`` in the order applied."""
+    robust = (
+        "robustness (stable up to this multiple of the stiffest expected environment)",
+        lambda s: s.margin,
+        True,
+        f"equal within a factor {MARGIN_TOLERANCE:g}",
+    )
+    render = (
+        "rendering error (RMS |Z_r/Z_d - 1| around the requested corner frequency)",
+        lambda s: s.rendering_error,
+        False,
+        f"equal within {100 * RENDERING_TOLERANCE:g} percentage points",
+    )
+    rest = [
+        ("tuning changes from the request", lambda s: s.changes, False, "counted exactly"),
+        (
+            "parts that can fail (impedance 0, admittance 1, hybrid 2)",
+            lambda s: s.complexity,
+            False,
+            "exact",
+        ),
+        ("off the flowchart's path (0 on it, 1 off)", lambda s: s.off_flowchart, False, "exact"),
+    ]
+    return [render, robust, *rest] if known else [robust, render, *rest]
+
+
+def _equal(name: str, value: float, best: float) -> bool:
+    if name.startswith("robustness"):
+        return max(value, best) <= MARGIN_TOLERANCE * min(value, best)
+    if name.startswith("rendering"):
+        return abs(value - best) <= RENDERING_TOLERANCE
+    return value == best
+
+
+def _fmt(name: str, v: float) -> str:
+    if name.startswith("robustness"):
+        return f"{v:.3g}x"
+    if name.startswith("rendering"):
+        return f"{100 * v:.3g} %"
+    return f"{v:g}"
+
+
+def rank(
+    scores: dict[Architecture, Scores], known: bool
+) -> tuple[tuple[Architecture, ...], list[str], tuple[Architecture, ...]]:
+    """Order candidates by the stated rule; the comparison text for the first; the tie.
+
+    The rule, per place in the order: apply the criteria of :func:`_criteria` in
+    turn; at each, keep the candidates equal to the best within that
+    criterion's tolerance (values compared to the best, so the kept set is
+    stated, not chained); the first criterion that leaves one candidate decides.
+    Candidates still together after the last criterion are a tie, listed in the
+    candidate order (impedance, admittance, hybrid). Returns the ranking, one
+    sentence per criterion applied for the first place, and the tied set for the
+    first place (empty when decided).
+    """
+    crit = _criteria(known)
+    remaining = [a for a in CANDIDATES if a in scores]
+    order: list[Architecture] = []
+    first_steps: list[str] = []
+    first_tie: tuple[Architecture, ...] = ()
+    while remaining:
+        pool = list(remaining)
+        steps: list[str] = []
+        for name, value, larger, tol in crit:
+            if len(pool) == 1:
+                break
+            vals = {a: float(value(scores[a])) for a in pool}
+            best = max(vals.values()) if larger else min(vals.values())
+            keep = [a for a in pool if _equal(name, vals[a], best)]
+            listed = ", ".join(f"{a.value} {_fmt(name, vals[a])}" for a in pool)
+            verdict = (
+                f"{keep[0].value} is best"
+                if len(keep) == 1
+                else f"{' and '.join(a.value for a in keep)} tie"
+            )
+            steps.append(f"{name}: {listed} ({tol}): {verdict}")
+            pool = keep
+        if not order:
+            first_steps = steps
+            first_tie = tuple(pool) if len(pool) > 1 else ()
+        order.append(pool[0])
+        remaining.remove(pool[0])
+    return tuple(order), first_steps, first_tie
+
+
 def _candidate_reasons(arch: Architecture, t: TuneResult, requested: Scenario) -> list[str]:
     name = arch.value
     if not t.feasible:
@@ -123,12 +239,17 @@ def _candidate_reasons(arch: Architecture, t: TuneResult, requested: Scenario) -
     out = [_range_sentence(name, ev)]
     if ev.passivity is not None:
         p = ev.passivity
-        req = (
-            ""
-            if p.required_damping is None
-            else f"; it needs at least {p.required_damping:.4g} N s/m of physical damping, the "
-            f"robot has {ev.scenario.robot.damping:g}"
-        )
+        if p.required_damping is None:
+            req = ""
+        elif math.isinf(p.required_damping):
+            req = "; no physical damping makes it passive"
+        else:
+            req = (
+                f"; it needs at least {p.required_damping:.4g} N s/m of physical damping, the "
+                f"robot has {ev.scenario.robot.damping:g}"
+            )
+        if p.witness is not None:
+            req += f" ({p.witness.describe()})"
         out.append(
             f"{name}'s port is {'passive' if p.passive else 'not passive'} at "
             f"{1 / ev.scenario.control.sample_time:g} Hz by the {p.method}{req}"
@@ -136,7 +257,14 @@ def _candidate_reasons(arch: Architecture, t: TuneResult, requested: Scenario) -
     if ev.apparent_mass is not None:
         out.append(
             f"{name} renders {ev.apparent_mass:.3g} kg in free space (requested "
-            f"{t.scenario.target.mass:.3g} kg)"
+            f"{requested.target.mass:.3g} kg); rendering error "
+            f"{100 * _fidelity(ev, requested):.3g} % RMS of |Z_r/Z_d - 1| against the "
+            f"requested target"
+            + (
+                f" (allowed {100 * requested.task.max_rendering_error:g} %)"
+                if requested.task.max_rendering_error is not None
+                else " (reported, not required)"
+            )
         )
     if ev.peak_force is not None:
         sat = " and saturates the actuator" if ev.saturates else ""
@@ -157,7 +285,9 @@ def _candidate_reasons(arch: Architecture, t: TuneResult, requested: Scenario) -
         out.append(
             f"{name} cannot meet: "
             + "; ".join(
-                f"{c.name} ({c.requirement}, got {c.value:.4g})"
+                f"{c.name} ({c.requirement}): not evaluated ({c.detail})"
+                if not c.evaluated
+                else f"{c.name} ({c.requirement}, got {c.value:.4g})"
                 if c.value is not None
                 else f"{c.name} ({c.requirement})"
                 for c in failed
@@ -182,11 +312,24 @@ def _suggestions(sc: Scenario, cands: dict[Architecture, TuneResult]) -> list[st
                     f"or sample faster (T_s = {sc.control.sample_time:g} s now)"
                 )
             elif c.name == "passivity":
-                out.append(
-                    f"{arch.value}: raise the physical damping or lower the target "
-                    f"damping and stiffness (Colgate-Schenkel: D_r > K_d T_s/2 + D_d), "
-                    f"or raise the virtual mass above the robot's {sc.robot.mass:g} kg"
-                )
+                p = t.evaluation.passivity if t.evaluation is not None else None
+                if (
+                    p is not None
+                    and p.required_damping is not None
+                    and math.isinf(p.required_damping)
+                ):
+                    out.append(
+                        f"{arch.value}: its law samples the port velocity (a measured velocity, "
+                        f"or a force reading that contains D_r v), so no tuning makes its "
+                        f"sampled port passive; only impedance without force feedback and with "
+                        f"the difference velocity can be, or drop task.passive_required and "
+                        f"rely on stability over the environment range"
+                    )
+                else:
+                    out.append(
+                        f"{arch.value}: raise the physical damping or lower the target "
+                        f"damping and stiffness (Colgate-Schenkel: D_r > K_d T_s/2 + D_d)"
+                    )
             elif c.name == "sensor noise":
                 out.append(
                     f"{arch.value}: raise the virtual mass or low-pass the force "
@@ -224,41 +367,33 @@ def choose(
                 progress(arch.value)
             cands[arch] = tune(sc, arch, zeta, target)
     working = [a for a, t in cands.items() if t.feasible and t.satisfied]
-
-    def robustness(a: Architecture) -> float:
-        ev = cands[a].evaluation
-        assert ev is not None
-        # half-decade classes of the stiffness margin: 1000x and 900x rank alike
-        return math.floor(2.0 * math.log10(max(ev.stiffness_margin, 1.0)))
-
-    def score(a: Architecture) -> tuple[float, ...]:
-        t = cands[a]
-        assert t.evaluation is not None
-        fid = round(_fidelity(t.evaluation, sc), 1)
-        rest = (len(t.changes), COMPLEXITY[a], 0 if a in flow.preferred else 1)
-        if sc.environment.known:
-            return (fid, -robustness(a), *rest)
-        return (-robustness(a), fid, *rest)
-
-    ranking = tuple(sorted(working, key=score))
+    scores = {a: _scores(a, cands[a], sc, flow) for a in working}
+    ranking, steps, tie = rank(scores, sc.environment.known)
     reasons: list[str] = []
     if ranking:
         best = ranking[0]
         rec = best.value
-        ev = cands[best].evaluation
-        assert ev is not None
         basis = (
             "the environment is stiff and well known, so rendering accuracy ranks first"
             if sc.environment.known
             else "the environment is not well known, so robustness to a stiffer environment "
             "than expected ranks first, then rendering accuracy"
         )
-        margins = ", ".join(f"{a.value} {_margin_text(cands[a].evaluation)}" for a in ranking)
+        unrequired = (
+            ""
+            if sc.task.max_rendering_error is not None
+            else "; the rendering error is reported, not required (task.max_rendering_error "
+            "is not set)"
+        )
+        head = (
+            f"tie: {' and '.join(a.value for a in tie)} are equal on every criterion, "
+            f"{rec} is listed first by the candidate order"
+            if tie
+            else f"{rec} ranks first"
+        )
         reasons.append(
-            f"{rec} meets every requirement and ranks first among "
-            f"{', '.join(a.value for a in ranking)}: {basis} (stable up to: {margins}; "
-            f"rendering error of {rec}: {100 * _fidelity(ev, sc):.3g} % RMS of |Z_r/Z_d - 1| "
-            f"around the requested target's corner frequency)"
+            f"{head} among {', '.join(a.value for a in working)}, which meet every stated "
+            f"requirement{unrequired}: {basis}; compared in this order: " + "; ".join(steps)
         )
     else:
         rec = "none"

@@ -39,6 +39,7 @@ from compliant.choose.evaluate import (
     evaluate,
     force_budget,
     rendered_mass,
+    rendering_error,
 )
 from compliant.choose.targets import check_target, target_law
 from compliant.models.parameters import Architecture, Scenario, Target
@@ -59,6 +60,7 @@ class Constraint:
     satisfied: bool
     margin: float | None
     detail: str = ""
+    evaluated: bool = True
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -67,6 +69,7 @@ class Constraint:
             "value": self.value,
             "limit": self.limit,
             "satisfied": self.satisfied,
+            "evaluated": self.evaluated,
             "margin": self.margin,
             "detail": self.detail,
         }
@@ -78,8 +81,11 @@ def _rel(value: float, limit: float, upper: bool) -> float:
     return (limit - value) / scale if upper else (value - limit) / scale
 
 
-def constraints(ev: Evaluation, zeta_min: float) -> tuple[Constraint, ...]:
-    """The six tuning rules on one evaluation."""
+def constraints(
+    ev: Evaluation, zeta_min: float, requested: Scenario | None = None
+) -> tuple[Constraint, ...]:
+    """The tuning rules on one evaluation (``requested``: the target asked for, for the
+    rendering error; the evaluated scenario when None)."""
     sc = ev.scenario
     out: list[Constraint] = []
     if ev.zeta is None:
@@ -117,12 +123,17 @@ def constraints(ev: Evaluation, zeta_min: float) -> tuple[Constraint, ...]:
     )
     budget = force_budget(sc)
     if ev.command_noise is None or budget is None or sc.force_sensor.noise_std == 0:
+        # Nothing to require (no noise, no budget, a law blind to the force), or the
+        # figure could not be computed: then the rule is "not evaluated", never met.
+        evaluated = sc.force_sensor.noise_std == 0 or budget is None or ev.noise_gain == 0
         detail = (
             "no sensor noise"
             if sc.force_sensor.noise_std == 0
+            else "no force budget (task.max_force, robot.force_limit unset): not a requirement"
+            if budget is None
             else "the law does not use the measured force"
             if ev.noise_gain == 0
-            else "not evaluated (unstable or periodic loop)"
+            else "not evaluated: the loop is unstable, so the noise has no stationary variance"
         )
         out.append(
             Constraint(
@@ -130,9 +141,10 @@ def constraints(ev: Evaluation, zeta_min: float) -> tuple[Constraint, ...]:
                 "RMS noise force <= 10% of the force budget",
                 ev.command_noise,
                 None if budget is None else NOISE_FRACTION * budget,
-                True,
+                evaluated,
                 None,
                 detail,
+                evaluated,
             )
         )
     else:
@@ -190,6 +202,20 @@ def constraints(ev: Evaluation, zeta_min: float) -> tuple[Constraint, ...]:
                     + (f", required {req:.4g} N s/m" if req is not None else ""),
                 )
             )
+    if sc.task.max_rendering_error is not None:
+        err = rendering_error(ev, requested if requested is not None else sc)
+        lim = sc.task.max_rendering_error
+        out.append(
+            Constraint(
+                "rendering error",
+                f"RMS |Z_r/Z_d - 1| <= {100 * lim:g} % (task.max_rendering_error)",
+                err,
+                lim,
+                err <= lim,
+                _rel(err, lim, True) if math.isfinite(err) else None,
+                "against the requested target, around its corner frequency",
+            )
+        )
     if sc.task.max_force is not None and ev.runs:
         peak = ev.peak_force or 0.0
         out.append(
@@ -310,7 +336,7 @@ def tune(
     )
     requested = with_target(sc, arch, k0, m0, zeta, duties[0])
     ev0 = evaluate(requested, arch)
-    cons0 = constraints(ev0, zeta)
+    cons0 = constraints(ev0, zeta, sc)
     if all(c.satisfied for c in cons0):
         return _result(sc, arch, requested, ev0, cons0, cons0, 1)
     need_passivity = sc.task.passive_required
@@ -324,10 +350,10 @@ def tune(
                 tried += 1
                 # Cheap rules first; simulations and full passivity only for survivors.
                 ev = evaluate(cand, arch, simulate_runs=False, passivity=need_passivity)
-                if not all(c.satisfied for c in constraints(ev, zeta)):
+                if not all(c.satisfied for c in constraints(ev, zeta, sc)):
                     continue
                 ev = evaluate(cand, arch)
-                cons = constraints(ev, zeta)
+                cons = constraints(ev, zeta, sc)
                 if all(c.satisfied for c in cons):
                     return _result(sc, arch, cand, ev, cons, cons0, tried)
     return TuneResult(
@@ -369,10 +395,10 @@ def _result(
         changes.append(f"mass {t0.mass:.4g} -> {t1.mass:.4g} kg")
     if not math.isclose(t1.damping, t0.damping, rel_tol=1e-9, abs_tol=1e-12):
         changes.append(f"damping {t0.damping:.4g} -> {t1.damping:.4g} N s/m")
-    if arch is Architecture.HYBRID:
+    d0, d1 = sc.control.hybrid_duty, cand.control.hybrid_duty
+    if arch is Architecture.HYBRID and d0 is not None and d1 is not None and d1 != d0:
         changes.append(
-            f"hybrid duty {cand.control.hybrid_duty:g} "
-            f"({cand.control.hybrid_admittance_samples} of "
+            f"hybrid duty {d0:g} -> {d1:g} ({cand.control.hybrid_admittance_samples} of "
             f"{cand.control.hybrid_period} samples in admittance)"
         )
     failed_first = [c.name for c in requested if not c.satisfied]

@@ -119,6 +119,9 @@ def _notes(data: dict[str, Any]) -> list[str]:
                 else ""
             )
         )
+        wit = d["sampled"]["passivity"].get("witness")
+        if wit:
+            lines.append(f"{arch}: {wit['description']}")
         if tu["law_poles"]:
             mags = ", ".join(f"{abs(complex(*z)):.6f}" for z in tu["law_poles"])
             lines.append(

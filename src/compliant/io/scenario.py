@@ -147,6 +147,7 @@ class TaskIn(_Section):
     )
     max_force: Num | None = None
     passive_required: bool = False
+    max_rendering_error: Num | None = None
 
 
 class ScenarioIn(_Section):
@@ -289,7 +290,12 @@ def from_dict(data: dict[str, Any]) -> Scenario:
                 s.simulation.seed,
                 s.simulation.divergence_limit,
             ),
-            task=Task(TaskKind(s.task.kind), s.task.max_force, s.task.passive_required),
+            task=Task(
+                TaskKind(s.task.kind),
+                s.task.max_force,
+                s.task.passive_required,
+                s.task.max_rendering_error,
+            ),
         )
     except ParameterError as err:
         raise ScenarioError(str(err)) from None
@@ -380,6 +386,8 @@ def to_dict(sc: Scenario) -> dict[str, Any]:
     }
     if sc.task.max_force is not None:
         task["max_force"] = sc.task.max_force
+    if sc.task.max_rendering_error is not None:
+        task["max_rendering_error"] = sc.task.max_rendering_error
     return {
         "name": sc.name,
         "robot": robot,

@@ -475,15 +475,22 @@ class Task:
         Largest contact force magnitude the task may exert, N (> 0).
     passive_required : bool
         Whether the robot port must be passive (e.g. a person touches it).
+    max_rendering_error : float or None
+        Largest rendering error allowed, as a fraction (RMS of ``|Z_r/Z_d - 1|``
+        around the requested target's corner frequency), > 0; None: reported,
+        not required.
     """
 
     kind: TaskKind = TaskKind.SURFACE_FOLLOWING
     max_force: float | None = None
     passive_required: bool = False
+    max_rendering_error: float | None = None
 
     def __post_init__(self) -> None:
         if self.max_force is not None:
             _check("task", "max_force", self.max_force, lo=0.0, lo_strict=True)
+        if self.max_rendering_error is not None:
+            _check("task", "max_rendering_error", self.max_rendering_error, lo=0.0, lo_strict=True)
 
 
 @dataclass(frozen=True)

@@ -552,6 +552,12 @@ def _poles(data: ReportData, figs: _Figures) -> str:
                 _td_flag(None if s is None else s.passive),
                 _e(
                     s.passivity.method
+                    + (
+                        f"; required D_r {s.passivity.required_damping:.4g} N s/m"
+                        if s.passivity.required_damping is not None
+                        else ""
+                    )
+                    + (f"; {s.passivity.witness.describe()}" if s.passivity.witness else "")
                     if s is not None and s.passivity is not None
                     else (s.passivity_note if s is not None else "")
                 ),

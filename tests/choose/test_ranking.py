@@ -1,0 +1,91 @@
+"""The ranking says what it does: criteria in order, the numbers, the tolerance, ties."""
+
+from __future__ import annotations
+
+import re
+
+from compliant.choose.recommend import (
+    MARGIN_TOLERANCE,
+    RENDERING_TOLERANCE,
+    Scores,
+    rank,
+)
+from compliant.models.parameters import Architecture
+
+IMP, ADM, HYB = Architecture.IMPEDANCE, Architecture.ADMITTANCE, Architecture.HYBRID
+
+
+def s(margin: float, err: float, changes: int = 0, complexity: int = 0, off: int = 0) -> Scores:
+    return Scores(margin, err, changes, complexity, off)
+
+
+def test_issue_example_margins_within_tolerance_tie_then_rendering_decides():
+    # Issue 10: 14.5x, 14.4x, 15.7x were ranked by hidden half-decade buckets.
+    scores = {IMP: s(14.5, 0.30, 1, 0), ADM: s(14.4, 0.05, 1, 1), HYB: s(15.7, 0.20, 0, 2)}
+    order, steps, tie = rank(scores, known=False)
+    assert 15.7 <= MARGIN_TOLERANCE * 14.4  # all three equal to the best within the tolerance
+    assert order[0] is ADM and tie == ()
+    assert steps[0].startswith("robustness")
+    assert "impedance 14.5x, admittance 14.4x, hybrid 15.7x" in steps[0]
+    assert "impedance and admittance and hybrid tie" in steps[0]
+    assert steps[1].startswith("rendering error") and "admittance is best" in steps[1]
+    assert "admittance 5 %" in steps[1] and f"{100 * RENDERING_TOLERANCE:g} percentage" in steps[1]
+    assert len(steps) == 2  # decided: nothing further compared
+
+
+def test_just_outside_the_tolerance_decides():
+    scores = {IMP: s(10.0, 0.5), ADM: s(10.0 * MARGIN_TOLERANCE * 1.001, 0.9)}
+    order, steps, tie = rank(scores, known=False)
+    assert order == (ADM, IMP) and tie == () and len(steps) == 1
+
+
+def test_near_tie_on_every_criterion_is_called_a_tie():
+    scores = {
+        IMP: s(20.0, 0.100, 1, 1, 0),
+        ADM: s(20.0 * MARGIN_TOLERANCE * 0.999, 0.100 + 0.999 * RENDERING_TOLERANCE, 1, 1, 0),
+    }
+    order, steps, tie = rank(scores, known=True)
+    assert set(tie) == {IMP, ADM} and order[0] is IMP  # candidate order breaks the tie
+    assert [re.match(r"[a-z' ]+", x).group(0).strip() for x in steps] == [
+        "rendering error",
+        "robustness",
+        "tuning changes from the request",
+        "parts that can fail",
+        "off the flowchart's path",
+    ]
+    assert all("tie" in x for x in steps)
+
+
+def test_known_environment_puts_rendering_first_and_counts_changes_exactly():
+    scores = {IMP: s(2.0, 0.10, 2), ADM: s(50.0, 0.11, 1), HYB: s(50.0, 0.40, 0)}
+    order, steps, tie = rank(scores, known=True)
+    # rendering: 10 % and 11 % tie (2 points), hybrid's 40 % is out; robustness: 50x beats 2x.
+    assert order == (ADM, IMP, HYB)
+    assert "impedance and admittance tie" in steps[0] and "admittance is best" in steps[1]
+
+
+def test_max_rendering_error_is_a_requirement_only_when_set():
+    from pathlib import Path
+
+    import pytest
+
+    from compliant.choose.evaluate import evaluate, rendering_error
+    from compliant.choose.tune import constraints
+    from compliant.io.scenario import ScenarioError, from_dict, load, to_dict
+    from compliant.models.parameters import ParameterError
+
+    sc = load(Path(__file__).resolve().parents[2] / "examples" / "lesson.toml")
+    ev = evaluate(sc, "admittance", simulate_runs=False, passivity=False)
+    assert "rendering error" not in [c.name for c in constraints(ev, 1.0, sc)]
+    err = rendering_error(ev, sc)
+    for limit, ok in ((0.5 * err, False), (2.0 * err, True)):
+        s2 = sc.replace(**{"task.max_rendering_error": limit})
+        ev2 = evaluate(s2, "admittance", simulate_runs=False, passivity=False)
+        (c,) = [c for c in constraints(ev2, 1.0, s2) if c.name == "rendering error"]
+        assert c.satisfied is ok and c.value == pytest.approx(err, rel=1e-12)
+    d = to_dict(sc)
+    d["task"]["max_rendering_error"] = 0.1
+    assert from_dict(d).task.max_rendering_error == 0.1
+    d["task"]["max_rendering_error"] = -0.1
+    with pytest.raises((ScenarioError, ParameterError), match="task.max_rendering_error"):
+        from_dict(d)
