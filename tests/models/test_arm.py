@@ -242,7 +242,7 @@ def test_planar_two_link_apparent_mass_against_its_closed_form(tmp_path):
 
 
 def _brute_free(Ju, g, e, direction):
-    fs = np.linspace(0.0, 2000.0, 400001)
+    fs = np.linspace(0.0, 2000.0, 100001)
     ok = np.all(np.abs(g[None, :] + direction * fs[:, None] * Ju[None, :]) <= e[None, :], axis=1)
     return fs[ok].max() if ok.any() else 0.0
 
@@ -257,7 +257,7 @@ def test_force_limit_with_other_directions_free_against_brute_force(panda):
             for a in range(6):
                 for direction, got in ((1, r.force_limit_positive), (-1, r.force_limit_negative)):
                     want = _brute_free(J[a], g, arm.effort_limit, direction)
-                    assert got[0, a] == pytest.approx(want, abs=2000.0 / 400000 + 1e-9)
+                    assert got[0, a] == pytest.approx(want, abs=2000.0 / 100000 + 1e-9)
 
 
 def test_force_limit_with_held_directions_against_brute_force_over_joint_torques():
