@@ -328,3 +328,18 @@ def test_bad_arm_inputs_name_the_field(tmp_path):
         arm.q_pin([0.0, 1.0])
     with pytest.raises(ParameterError, match="panda_joint4 = 0.5 is outside its limits"):
         arm.check_configuration(np.array([0, 0, 0, 0.5, 0, 1, 0]))
+
+
+def test_continuous_joints_take_angles():
+    # Kinova's continuous joints are (cos, sin) pairs in Pinocchio: an angle in rad
+    # maps to the configuration that pin.integrate reaches from the neutral one.
+    arm = load_arm("kinova")
+    assert arm.n == 6 and arm.model.nq == 9
+    q = np.array([0.3, 2.0, 1.5, 4.0, -0.7, 2.5])
+    q[[0, 3, 5]] = [0.3, -1.2, 2.5]  # continuous joints within (-pi, pi]
+    q[[1, 2, 4]] = np.clip(q[[1, 2, 4]], arm.lower[[1, 2, 4]], arm.upper[[1, 2, 4]])
+    np.testing.assert_allclose(
+        arm.q_pin(q), pin.integrate(arm.model, pin.neutral(arm.model), q), atol=1e-12
+    )
+    r = reduce(arm, random_configurations(arm, 5, seed=1))
+    assert np.all(np.isfinite(r.apparent_mass[r.movable]))
