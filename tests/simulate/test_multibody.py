@@ -112,9 +112,16 @@ def test_mujoco_and_pinocchio_agree(model, q):
         check_dynamics(arm, mj, np.array(q))
 
 
-def test_environment_force_is_the_scenario_spring():
-    """The environment actuator applies exactly ``-K_e d - D_e d'`` along n at the tool."""
-    sc = arm_scenario(env=(5000.0, 10.0, 0.0), reference=0.0)
+@pytest.mark.parametrize("axis, x_e", [("-z", 0.0), ("-z", -0.01), ("rz", -0.02), ("-rx", 0.01)])
+def test_environment_force_is_the_scenario_spring(axis, x_e):
+    """The environment actuator applies exactly ``-K_e d - D_e d'`` along n at the tool
+    (a translation, or a rotation about n; ``d = x - x_e``). About a rotational axis with the
+    surface turned (``x_e != 0``) MuJoCo's angle (the rotation vector of the site relative to
+    the surface) and ``n . log(R R_0^T) - x_e`` agree to second order in the rotation about the
+    other axes (here 2e-7 rad of 0.027)."""
+    exact = axis in ("z", "-z") or x_e == 0.0
+    tol = 1e-12 if exact else 1e-6
+    sc = arm_scenario(axis=axis, env=(5000.0, 10.0, x_e), reference=0.0)
     setup = arm_setup(sc, Architecture.IMPEDANCE)
     mj = build_mujoco(setup, 1e-3, 1)
     m, d = mj.model, mujoco.MjData(mj.model)
@@ -125,10 +132,12 @@ def test_environment_force_is_the_scenario_spring():
     mujoco.mj_forward(m, d)
     data = sc.arm.data()
     x, xdot = setup.contact.state(q, v, data)
-    assert d.actuator_length[mj.env_actuator] == pytest.approx(x, abs=1e-12)
-    assert d.actuator_velocity[mj.env_actuator] == pytest.approx(xdot, abs=1e-12)
+    assert d.actuator_length[mj.env_actuator] == pytest.approx(x - x_e, abs=tol)
+    assert d.actuator_velocity[mj.env_actuator] == pytest.approx(xdot, abs=tol)
     expected = setup.contact.joint_torque(q, v, data)
-    assert np.allclose(d.qfrc_actuator[mj.dof], expected, atol=1e-9)
+    assert np.allclose(d.qfrc_actuator[mj.dof], expected, rtol=0 if exact else 1e-4, atol=1e-9)
+    if x > x_e:
+        assert np.max(np.abs(expected)) > 0.0
 
 
 def test_batch_over_configurations_and_changes():

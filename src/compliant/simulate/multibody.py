@@ -138,7 +138,9 @@ def build_mujoco(
     body.add_site(name="compliant_tool", pos=pl.translation, quat=_quat(pl.rotation))
     body.add_site(name="compliant_env", pos=pl.translation, quat=_quat(R_joint.T @ R_wa))
     surface = setup.base.p + (0.0 if rotational else contact.position) * n[:3]
-    spec.worldbody.add_site(name="compliant_surface", pos=surface, quat=_quat(R_wa))
+    # A rotational surface is turned by x_e about n: the site's length is then x - x_e.
+    R_surface = pin.exp3(contact.position * n[3:]) @ R_wa if rotational else R_wa
+    spec.worldbody.add_site(name="compliant_surface", pos=surface, quat=_quat(R_surface))
     env = spec.add_actuator(name="compliant_environment")
     env.trntype = mujoco.mjtTrn.mjTRN_SITE
     env.target = "compliant_env"
@@ -189,6 +191,10 @@ def build_mujoco(
     m.dof_damping[dof] = arm.damping
     m.dof_armature[dof] = np.asarray(arm.model.armature)
     m.dof_frictionloss[dof] = 0.0
+    # MuJoCo reads the URDF effort limits as a clamp on the sum of actuator forces at each
+    # joint, which would clamp the environment's torque too; the limits act where the
+    # hardware applies them (the law's torque clip, the servo actuators' own range).
+    m.jnt_actfrclimited[:] = 0
     acts = np.array([m.actuator(f"compliant_{nm}").id for nm in arm.joint_names])
     return MujocoArm(
         m, m.actuator("compliant_environment").id, acts, m.jnt_qposadr[jid], dof, substeps
