@@ -50,6 +50,7 @@ from typing import Any
 
 import numpy as np
 
+from compliant._aot import compiled
 from compliant._threads import single_threaded_blas
 from compliant.analysis.loopkernel import _loop_extremes
 from compliant.analysis.loops import _measurement_map
@@ -58,6 +59,7 @@ from compliant.executor import Executor, InProcess
 from compliant.models.batch import STRUCTURAL_ZERO, ParameterBatch, scenario_value
 from compliant.models.parameters import Architecture, ParameterError, Scenario
 from compliant.models.plant import (
+    SPLIT_CHUNK,
     mode_matrices,
     plant_parameters,
     plant_structure,
@@ -584,7 +586,16 @@ def loop_extremes(
         flag,
         ok,
     )
-    run_split(N, lambda a, b: _loop_extremes(*args, a, b))
+    # Writable C arrays throughout (broadcast views are read-only): one signature
+    # for the JIT to compile and the ahead-of-time build to match.
+    args = tuple(
+        np.require(a, requirements=["C", "W"]) if isinstance(a, np.ndarray) else a for a in args
+    )
+    aot = compiled("loop_extremes", (*args, 0, N)) if N < 2 * SPLIT_CHUNK else None
+    if aot is not None:
+        aot(*args, 0, N)
+    else:
+        run_split(N, lambda a, b: _loop_extremes(*args, a, b))
     if not ok.all():
         _lapack_fallback(pb, arch, sampled, contact, S, ok, rho, abscissa)
     period = len(schedule) if periodic else 1

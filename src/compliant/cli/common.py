@@ -56,10 +56,13 @@ def guarded(fn: F) -> F:
     """Turn input errors into one line and exit code 2; Ctrl-C into exit 130."""
     import functools
 
+    from compliant.cli.compile_notice import compile_notice
+
     @functools.wraps(fn)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
         try:
-            return fn(*args, **kwargs)
+            with compile_notice(err):
+                return fn(*args, **kwargs)
         except (ScenarioError, ParameterError, UsageError) as e:
             _fail(str(e))
         except KeyboardInterrupt:

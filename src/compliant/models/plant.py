@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
+from compliant._aot import compiled
 from compliant.models.batch import ParameterBatch
 from compliant.models.parameters import Interface, Scenario
 
@@ -483,7 +484,12 @@ def _pool(workers: int) -> concurrent.futures.ThreadPoolExecutor:
     )
 
 
-def run_split(n: int, kernel: Callable[[int, int], None], min_chunk: int = 2048) -> None:
+#: Smallest share of a batch worth a thread of its own (:func:`run_split`); smaller
+#: batches run in the calling thread, on the ahead-of-time build where there is one.
+SPLIT_CHUNK = 2048
+
+
+def run_split(n: int, kernel: Callable[[int, int], None], min_chunk: int = SPLIT_CHUNK) -> None:
     """Run ``kernel(start, stop)`` over ``range(n)`` in slices on all cores.
 
     The compiled kernels release the GIL (``nogil``); threads, not numba's
@@ -508,8 +514,14 @@ def expm(X: np.ndarray) -> np.ndarray:
     the stiff-contact plant, where this is the more accurate of the two).
     """
     X = np.asarray(X, float)
-    flat = np.ascontiguousarray(X.reshape((-1,) + X.shape[-2:]))
+    # A writable C array (one compiled signature; broadcast views are read-only).
+    flat = np.require(X.reshape((-1,) + X.shape[-2:]), requirements=["C", "W"])
     out = np.empty_like(flat)
-    if flat.shape[0] and flat.shape[-1]:
-        run_split(flat.shape[0], lambda a, b: _expm_range(flat, out, a, b))
+    n = flat.shape[0]
+    if n and flat.shape[-1]:
+        aot = compiled("expm_range", (flat, out, 0, n)) if n < 2 * SPLIT_CHUNK else None
+        if aot is not None:
+            aot(flat, out, 0, n)
+        else:
+            run_split(n, lambda a, b: _expm_range(flat, out, a, b))
     return out.reshape(X.shape)

@@ -27,6 +27,8 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
+from compliant._aot import dispatch
+
 #: Column order of the recorded trajectory.
 COLUMNS = ("t", "x", "v", "f_ext", "u", "x_c", "v_c", "contact")
 #: Extra recorded columns: the passivity observer's energy (J) and the damping
@@ -486,7 +488,7 @@ def run_prepared(Etr, arrays, ints, sl, noise, record, traj, summary, windows):
     """
     a = arrays
     n = summary.shape[0]
-    run = run_serial if n < 8 else run_batch
+    run = dispatch("run_serial", run_serial) if n < 8 else run_batch
     run(
         Etr,
         a["par"][sl],

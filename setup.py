@@ -1,0 +1,44 @@
+"""Build hook: the ahead-of-time compiled kernels (``compliant._aot``).
+
+Everything else about the package is in ``pyproject.toml``. The kernels are
+compiled with numba's ``pycc`` into extension modules, so that the first
+command on a fresh machine runs without JIT compilation. Each is optional: if
+one cannot be built, installation goes on and that kernel is compiled by the
+JIT on first use instead (the CLI says so).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+
+from setuptools import setup
+from setuptools.command.build_ext import build_ext
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "src"))
+
+
+class BuildExt(build_ext):
+    """``build_ext`` that lets numba generate each kernel's object file first."""
+
+    def build_extension(self, ext):  # type: ignore[no-untyped-def]
+        try:
+            prepare = getattr(ext, "_prepare_object_files", None)
+            if prepare is not None:
+                prepare(self)
+            super().build_extension(ext)
+        except Exception as err:  # noqa: BLE001 - optional: the JIT takes over
+            print(f"warning: {ext.name} not built ({err}); it compiles on first use instead")
+
+
+def ext_modules() -> list:
+    try:
+        from compliant._aot import extensions
+
+        return extensions()
+    except Exception as err:  # noqa: BLE001 - no numba at build time: JIT only
+        print(f"warning: no ahead-of-time kernels ({err}); they compile on first use instead")
+        return []
+
+
+setup(ext_modules=ext_modules(), cmdclass={"build_ext": BuildExt})
