@@ -588,14 +588,14 @@ def loop_extremes(
     )
     # Writable C arrays throughout (broadcast views are read-only): one signature
     # for the JIT to compile and the ahead-of-time build to match.
-    args = tuple(
+    kargs = tuple(
         np.require(a, requirements=["C", "W"]) if isinstance(a, np.ndarray) else a for a in args
     )
-    aot = compiled("loop_extremes", (*args, 0, N)) if N < 2 * SPLIT_CHUNK else None
+    aot = compiled("loop_extremes", (*kargs, 0, N)) if N < 2 * SPLIT_CHUNK else None
     if aot is not None:
-        aot(*args, 0, N)
+        aot(*kargs, 0, N)
     else:
-        run_split(N, lambda a, b: _loop_extremes(*args, a, b))
+        run_split(N, lambda a, b: _loop_extremes(*kargs, a, b))
     if not ok.all():
         _lapack_fallback(pb, arch, sampled, contact, S, ok, rho, abscissa)
     period = len(schedule) if periodic else 1
