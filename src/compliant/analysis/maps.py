@@ -595,7 +595,8 @@ def loop_extremes(
     if aot is not None:
         aot(*kargs, 0, N)
     else:
-        run_split(N, lambda a, b: _loop_extremes(*kargs, a, b))
+        jit: Any = _loop_extremes
+        run_split(N, lambda a, b: jit(*kargs, a, b))
     if not ok.all():
         _lapack_fallback(pb, arch, sampled, contact, S, ok, rho, abscissa)
     period = len(schedule) if periodic else 1
