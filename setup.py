@@ -19,7 +19,13 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "src
 
 
 class BuildExt(build_ext):
-    """``build_ext`` that lets numba generate each kernel's object file first."""
+    """``build_ext`` that lets numba generate each kernel's object file first.
+
+    A kernel that fails to build is left out (of the outputs and of the copy
+    into the source tree of an editable install) instead of failing the install.
+    """
+
+    failed: set[str] = set()
 
     def build_extension(self, ext):  # type: ignore[no-untyped-def]
         try:
@@ -28,7 +34,23 @@ class BuildExt(build_ext):
                 prepare(self)
             super().build_extension(ext)
         except Exception as err:  # noqa: BLE001 - optional: the JIT takes over
+            self.failed.add(ext.name)
             print(f"warning: {ext.name} not built ({err}); it compiles on first use instead")
+
+    def _built(self):  # type: ignore[no-untyped-def]
+        return [e for e in self.extensions if e.name not in self.failed]
+
+    def get_outputs(self):  # type: ignore[no-untyped-def]
+        outputs = super().get_outputs()
+        return [o for o in outputs if os.path.exists(o)] if self.failed else outputs
+
+    def copy_extensions_to_source(self):  # type: ignore[no-untyped-def]
+        keep = self.extensions
+        self.extensions = self._built()
+        try:
+            super().copy_extensions_to_source()
+        finally:
+            self.extensions = keep
 
 
 def ext_modules() -> list:
