@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
+from scipy.linalg import expm
 
 from compliant.analysis.summary import analyze
 from compliant.io.scenario import load_arm
@@ -28,6 +30,33 @@ def test_panda_wrist_at_50_is_unstable_and_at_10_stable():
     )
     ok = _rz(cool)
     assert ok["stable"] and ok["spectral_radius"] == pytest.approx(0.998, abs=5e-4)
+
+
+def _pd_difference_rho(m: float, d: float, K: float, D: float, T: float) -> float:
+    """Spectral radius of ``m a + d v = u``, ``u = -K x_k - D (x_k - x_{k-1}) / T`` held (ZOH).
+
+    Written here from the sampled PD law with the backward-difference velocity
+    (``control.velocity_estimate = "difference"``), not from the package.
+    """
+    A = np.array([[0.0, 1.0], [0.0, -d / m]])
+    B = np.array([[0.0], [1.0 / m]])
+    E = expm(np.block([[A, B], [np.zeros((1, 3))]]) * T)
+    Ad, Bd = E[:2, :2], E[:2, 2:]
+    gain = np.array([[K + D / T, 0.0, -D / T]])  # on [x_k, v_k, x_{k-1}]
+    Phi = np.vstack([np.hstack([Ad, np.zeros((2, 1))]) - Bd @ gain, [[1.0, 0.0, 0.0]]])
+    return float(np.max(np.abs(np.linalg.eigvals(Phi))))
+
+
+def test_panda_wrist_spectral_radius_equals_the_sampled_pd_closed_form():
+    """analyze's rz figures (docs/arms.md: 1.035 at 50 N m/rad, 0.998 at 10) from the law itself."""
+    sc = load_arm(EXAMPLES / "arm_panda_wrist.toml")
+    one = axis_scenarios(sc)["rz"]
+    assert sc.control.delay_steps == 0 and sc.force_sensor.kind.value == "none"
+    m, d, T = one.robot.mass, one.robot.damping, sc.control.sample_time
+    hot = _pd_difference_rho(m, d, 50.0, 14.14, T)
+    assert hot == pytest.approx(1.035, abs=5e-4)
+    assert _rz(sc)["spectral_radius"] == pytest.approx(hot, rel=1e-9)
+    assert _pd_difference_rho(m, d, 10.0, 6.32, T) == pytest.approx(0.998, abs=5e-4)
 
 
 def test_every_arm_example_reads_and_reduces():
