@@ -42,7 +42,15 @@ from compliant.choose.evaluate import (
     rendering_error,
 )
 from compliant.choose.targets import check_target, target_law
-from compliant.models.parameters import Architecture, Scenario, Target
+from compliant.models.parameters import (
+    MAX_D,
+    MAX_K,
+    MAX_M,
+    Architecture,
+    ParameterError,
+    Scenario,
+    Target,
+)
 
 K_SCALES = (1.0, 0.7, 0.5, 0.35, 0.25, 0.15, 0.1, 0.05, 0.02, 0.01)
 M_SCALES = (1.0, 1.5, 2.0, 3.0, 5.0, 8.0, 12.0)
@@ -299,6 +307,11 @@ def with_target(
         d = 2.0 * zeta * math.sqrt(m * k)
         if arch is Architecture.IMPEDANCE and not sc.control.force_feedback:
             d = max(0.0, d - sc.robot.damping)
+        if not d <= MAX_D:
+            raise ParameterError(
+                f"damping ratio {zeta:g} needs target.damping = {d:.4g} N s/m with "
+                f"M_d = {mass:g} kg, K_d = {stiffness:g} N/m; target.damping is at most {MAX_D:g}"
+            )
     else:
         d = sc.target.damping
     changes: dict[str, Any] = {
@@ -346,7 +359,12 @@ def tune(
             for duty in duties:
                 if ks == 1.0 and ms == 1.0 and duty == duties[0]:
                     continue
-                cand = with_target(sc, arch, k0 * ks, m0 * ms, zeta, duty)
+                if k0 * ks > MAX_K or m0 * ms > MAX_M:
+                    continue  # candidates stay inside the bounds a user may write
+                try:
+                    cand = with_target(sc, arch, k0 * ks, m0 * ms, zeta, duty)
+                except ParameterError:
+                    continue  # its damping would pass the bound: not a candidate
                 tried += 1
                 # Cheap rules first; simulations and full passivity only for survivors.
                 ev = evaluate(cand, arch, simulate_runs=False, passivity=need_passivity)

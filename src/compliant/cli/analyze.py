@@ -13,15 +13,17 @@ from compliant.cli.arm import AxisOpt, analyze_arm, parse_axes
 from compliant.cli.common import (
     FileArg,
     JsonOpt,
+    Outputs,
     UsageError,
     _num,
     app,
+    esc,
     guarded,
     out,
     print_json,
-    staged,
 )
 from compliant.io.scenario import load_any
+from compliant.models import cost
 from compliant.models.parameters import ParameterError, Scenario
 
 
@@ -41,7 +43,7 @@ def _band(b: list[float] | None) -> str:
 
 
 def _stability_table(name: str, data: dict[str, Any]) -> Table:
-    t = Table(title=f"{name}: closed loop in contact, and the robot's port")
+    t = Table(title=f"{esc(name)}: closed loop in contact, and the robot's port")
     for col in (
         "architecture",
         "continuous: dominant pole (1/s)",
@@ -75,7 +77,7 @@ def _stability_table(name: str, data: dict[str, Any]) -> Table:
 
 
 def _rendering_table(name: str, data: dict[str, Any]) -> Table:
-    t = Table(title=f"{name}: rendered impedance Z_r (continuous) and steady state")
+    t = Table(title=f"{esc(name)}: rendered impedance Z_r (continuous) and steady state")
     for col in (
         "architecture",
         "band within 10%/10° of Z_d (rad/s)",
@@ -182,6 +184,9 @@ def analyze(
         analyze_arm(loaded, parse_axes(axis), as_json)
         return
     scenario = loaded
+    outputs = Outputs()
+    files = outputs.folder(plot, "--plot", ("bode.png", "poles.png")) if plot is not None else {}
+    cost.check_analysis(scenario)
     result = run(scenario)
     data = result.to_dict()
     if not any(d["feasible"] for d in data.values()):
@@ -189,13 +194,13 @@ def analyze(
             "no architecture can run on this hardware: "
             + "; ".join(f"{a}: {d['reason']}" for a, d in data.items())
         )
-    with staged(plot) as tmp:
-        if tmp is not None:
-            from compliant.report.analysis_figures import bode_figure, pole_map_figure
-            from compliant.report.figures import save_png
+    if outputs:
+        from compliant.report.analysis_figures import bode_figure, pole_map_figure
+        from compliant.report.figures import save_png
 
-            save_png(bode_figure(result), str(tmp / "bode.png"))
-            save_png(pole_map_figure(result), str(tmp / "poles.png"))
+        with outputs.writing() as tmp:
+            save_png(bode_figure(result), str(tmp[files["bode.png"]]))
+            save_png(pole_map_figure(result), str(tmp[files["poles.png"]]))
     if as_json:
         print_json(data)
         return

@@ -13,13 +13,14 @@ from rich.table import Table
 from compliant.cli.common import (
     FileArg,
     JsonOpt,
+    Outputs,
     SchedulerOpt,
     UsageError,
     app,
+    esc,
     guarded,
     out,
     print_json,
-    staged,
 )
 from compliant.executor import LOCAL, open_executor, parse_scheduler
 from compliant.models.parameters import ParameterError, Scenario
@@ -73,22 +74,29 @@ def arm_command(
     from compliant.analysis.arm import arm_properties, unit
     from compliant.io.scenario import load_arm
 
+    outputs = Outputs()
+    files = (
+        outputs.folder(plot, "--plot", ("distributions.png", "ellipsoid.png"))
+        if plot is not None
+        else {}
+    )
     sc = load_arm(file)
     props = arm_properties(sc)
     data = props.to_dict()
-    with staged(plot) as tmp:
-        if tmp is not None:
-            from compliant.report.arm_figures import distribution_figure, ellipsoid_figure
-            from compliant.report.figures import save_png
+    if outputs:
+        from compliant.report.arm_figures import distribution_figure, ellipsoid_figure
+        from compliant.report.figures import save_png
 
-            save_png(distribution_figure(props), str(tmp / "distributions.png"))
-            save_png(ellipsoid_figure(props), str(tmp / "ellipsoid.png"))
+        with outputs.writing() as tmp:
+            save_png(distribution_figure(props), str(tmp[files["distributions.png"]]))
+            save_png(ellipsoid_figure(props), str(tmp[files["ellipsoid.png"]]))
     if as_json:
         print_json(data)
         return
     q = ", ".join(f"{v:.4g}" for v in sc.configuration)
     t = Table(
-        title=f"{sc.name}: {sc.arm.name} at {sc.arm.frame}, {sc.axes_frame.value} axes, q = [{q}]"
+        title=f"{esc(sc.name)}: {esc(sc.arm.name)} at {esc(sc.arm.frame)}, "
+        f"{sc.axes_frame.value} axes, q = [{q}]"
     )
     cols = ["axis", "apparent mass", "damping", "force limit", "velocity limit", "friction"]
     if props.is_set:
@@ -317,6 +325,8 @@ def workspace_command(
             )
         archs = choices[architecture]
     where = parse_scheduler(scheduler)
+    outputs = Outputs()
+    files = outputs.folder(plot, "--plot", ("workspace.png",)) if plot is not None else {}
     sc = load_arm(file)
     with (
         open_executor(where) as ex,
@@ -345,17 +355,17 @@ def workspace_command(
             + (f"; {sc.name}: check arm.interface and force_sensor" if not wmap.reasons else "")
         )
     data = wmap.to_dict()
-    with staged(plot) as tmp:
-        if tmp is not None:
-            from compliant.report.arm_figures import workspace_figure
-            from compliant.report.figures import save_png
+    if outputs:
+        from compliant.report.arm_figures import workspace_figure
+        from compliant.report.figures import save_png
 
-            save_png(workspace_figure(wmap), str(tmp / "workspace.png"))
+        with outputs.writing() as tmp:
+            save_png(workspace_figure(wmap), str(tmp[files["workspace.png"]]))
     if as_json:
         print_json(data)
         return
     t = Table(
-        title=f"{sc.name}: {data['configurations']['count']} configurations "
+        title=f"{esc(sc.name)}: {data['configurations']['count']} configurations "
         f"({data['configurations']['source']}), {sc.contact.name} in contact"
     )
     for c in (
@@ -533,8 +543,13 @@ def export_arm(sc: ArmScenario, fmt: str, axis: str | None, out_file: Path | Non
     if out_file is None:
         typer.echo(text, nl=False)
     else:
-        out_file.write_text(text)
         from compliant.cli.common import err
+        from compliant.io.atomic import write_text
+
+        outputs = Outputs()
+        outputs.file(out_file, "--out")
+        with outputs.writing() as tmp:
+            write_text(tmp[out_file], text)
 
         err.print(f"wrote {out_file}", markup=False)
 

@@ -14,14 +14,18 @@ from compliant.cli.arm import AxisOpt, choose_arm, export_arm, parse_axes, tune_
 from compliant.cli.common import (
     FileArg,
     JsonOpt,
+    Outputs,
     UsageError,
     app,
     err,
+    esc,
     guarded,
     out,
     print_json,
 )
+from compliant.io.atomic import write_text
 from compliant.io.scenario import dumps, load_any
+from compliant.models import cost
 from compliant.models.parameters import Architecture, ParameterError, Scenario
 
 ForOpt = Annotated[
@@ -45,6 +49,16 @@ def _progress() -> Progress:
     )
 
 
+#: Largest --zeta: far past any useful damping ratio, and the damping it asks
+#: for stays finite.
+MAX_ZETA = 100.0
+
+
+def _check_zeta(zeta: float) -> None:
+    if not (math.isfinite(zeta) and 0 < zeta <= MAX_ZETA):
+        raise UsageError(f"--zeta {zeta!r}: must be a finite number > 0 and <= {MAX_ZETA:g}")
+
+
 def _fmt(v: Any, spec: str = ".4g") -> str:
     if v is None:
         return "-"
@@ -59,7 +73,9 @@ def _fmt(v: Any, spec: str = ".4g") -> str:
 @guarded
 def choose(
     file: FileArg,
-    zeta: Annotated[float, typer.Option(help="Minimum damping ratio of the rendered law.")] = 1.0,
+    zeta: Annotated[
+        float, typer.Option(help="Minimum damping ratio of the rendered law (0 < zeta <= 100).")
+    ] = 1.0,
     target: ForOpt = None,
     as_json: JsonOpt = False,
     axis: AxisOpt = None,
@@ -68,8 +84,7 @@ def choose(
     from compliant.choose.recommend import choose as run
     from compliant.choose.targets import check_target
 
-    if not (math.isfinite(zeta) and zeta > 0):
-        raise UsageError(f"--zeta {zeta!r}: must be a finite number > 0")
+    _check_zeta(zeta)
     if target is not None:
         check_target(target)
     loaded = load_any(file)
@@ -77,6 +92,8 @@ def choose(
         choose_arm(loaded, parse_axes(axis), zeta, as_json)
         return
     sc = loaded
+    cost.check(sc, "choose")
+    cost.check_analysis(sc)
     with _progress() as bar:
         task = bar.add_task("tuning", total=None)
         choice = run(
@@ -89,7 +106,7 @@ def choose(
         print_json(choice.to_dict())
         return
     d = choice.to_dict()
-    out.print(f"[bold]{sc.name}[/bold]")
+    out.print(f"[bold]{esc(sc.name)}[/bold]")
     out.print(
         f"decision flow: {choice.flow.text}  (flowchart prefers "
         f"{' or '.join(a.value for a in choice.flow.preferred)})",
@@ -158,7 +175,7 @@ def tune(
         str | None,
         typer.Option(help="impedance | admittance | hybrid (default: the --for target's)"),
     ] = None,
-    zeta: Annotated[float, typer.Option(help="Minimum damping ratio.")] = 1.0,
+    zeta: Annotated[float, typer.Option(help="Minimum damping ratio (0 < zeta <= 100).")] = 1.0,
     target: ForOpt = None,
     out_file: Annotated[
         Path | None, typer.Option("--out", help="Write the tuned, complete scenario (TOML) here.")
@@ -176,8 +193,10 @@ def tune(
     if target is not None:
         arch = check_target(target, arch)
     assert arch is not None
-    if not (math.isfinite(zeta) and zeta > 0):
-        raise UsageError(f"--zeta {zeta!r}: must be a finite number > 0")
+    _check_zeta(zeta)
+    outputs = Outputs()
+    if out_file is not None:
+        outputs.file(out_file, "--out")
     loaded = load_any(file)
     if not isinstance(loaded, Scenario):  # an arm: each axis tuned
         if out_file is not None:
@@ -185,6 +204,8 @@ def tune(
         tune_arm(loaded, parse_axes(axis), arch, zeta, as_json)
         return
     sc = loaded
+    cost.check(sc, "choose")
+    cost.check_analysis(sc)
     why = (
         sc.check_architecture(arch)
         if arch is not Architecture.HYBRID
@@ -200,7 +221,8 @@ def tune(
     if out_file is not None:
         text = dumps(result.scenario)
         what = f"{arch.value} control" + (f", the law {target} runs" if target else "")
-        out_file.write_text(f"# tuned by `compliant tune` for {what}\n" + text)
+        with outputs.writing() as tmp:
+            write_text(tmp[out_file], f"# tuned by `compliant tune` for {what}\n" + text)
     if as_json:
         print_json(result.to_dict())
         return
@@ -257,6 +279,9 @@ def export(
 
     if fmt not in FORMATS:
         raise UsageError(f"--format {fmt!r}: must be one of {', '.join(FORMATS)}")
+    outputs = Outputs()
+    if out_file is not None:
+        outputs.file(out_file, "--out")
     loaded = load_any(file)
     if not isinstance(loaded, Scenario):  # an arm: 6-vectors (docs/arms.md)
         export_arm(loaded, fmt, axis, out_file)
@@ -265,6 +290,8 @@ def export(
     if axis not in ("x", "y", "z"):
         raise UsageError(f"--axis {axis!r}: must be x, y or z")
     sc = loaded
+    cost.check(sc, "choose")
+    cost.check_analysis(sc)
     arch = FORMATS[fmt]
     if arch is None:
         choice = run_choose(sc)
@@ -287,5 +314,6 @@ def export(
     if out_file is None:
         typer.echo(text, nl=False)
     else:
-        out_file.write_text(text)
+        with outputs.writing() as tmp:
+            write_text(tmp[out_file], text)
         err.print(f"wrote {out_file}", markup=False)

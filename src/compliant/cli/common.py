@@ -1,19 +1,17 @@
-"""Shared pieces of the command-line interface: the app, errors, JSON, staging.
+"""Shared pieces of the command-line interface: the app, errors, JSON, outputs.
 
-Bad input prints one line ``error: ...`` to stderr and exits with code 2;
-output files are written to a temporary folder and moved into place only when
-everything succeeded, so a failed command leaves no partial output.
+Bad input prints one line ``error: ...`` to stderr and exits with code 2.
+Output files go through :class:`compliant.io.atomic.Outputs`: every
+destination is checked before the computation starts, and all of a command's
+files land together or none does.
 """
 
 from __future__ import annotations
 
-import contextlib
 import json
 import math
-import shutil
 import sys
-import tempfile
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from enum import Enum
 from pathlib import Path
 from typing import Annotated, Any, TypeVar
@@ -21,7 +19,9 @@ from typing import Annotated, Any, TypeVar
 import numpy as np
 import typer
 from rich.console import Console
+from rich.markup import escape
 
+from compliant.io.atomic import OutputError, Outputs
 from compliant.io.scenario import ScenarioError
 from compliant.models.parameters import Architecture, ParameterError, Scenario
 
@@ -63,7 +63,7 @@ def guarded(fn: F) -> F:
         try:
             with compile_notice(err):
                 return fn(*args, **kwargs)
-        except (ScenarioError, ParameterError, UsageError) as e:
+        except (ScenarioError, ParameterError, UsageError, OutputError) as e:
             _fail(str(e))
         except KeyboardInterrupt:
             err.print("interrupted: nothing written")
@@ -96,22 +96,12 @@ def print_json(obj: Any) -> None:
     sys.stdout.write(json.dumps(clean(obj), indent=2, allow_nan=False) + "\n")
 
 
-@contextlib.contextmanager
-def staged(target: Path | None) -> Iterator[Path | None]:
-    """Yield a temporary folder whose files move into ``target`` on success only."""
-    if target is None:
-        yield None
-        return
-    if target.exists() and not target.is_dir():
-        raise UsageError(f"--out {target}: exists and is not a folder")
-    tmp = Path(tempfile.mkdtemp(prefix=".compliant-"))
-    try:
-        yield tmp
-        target.mkdir(parents=True, exist_ok=True)
-        for f in tmp.iterdir():
-            shutil.move(str(f), target / f.name)
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
+def esc(text: object) -> str:
+    """``text`` safe inside rich markup (a scenario name such as ``"[/]"`` prints as is)."""
+    return escape(str(text))
+
+
+__all__ = ["OutputError", "Outputs", "esc"]
 
 
 def _architectures(scenario: Scenario, choice: str) -> list[Architecture]:

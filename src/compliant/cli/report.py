@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import contextlib
-import os
-import tempfile
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated
@@ -12,8 +10,10 @@ from typing import TYPE_CHECKING, Annotated
 import typer
 from rich.progress import BarColumn, Progress, TaskID, TextColumn, TimeElapsedColumn
 
-from compliant.cli.common import FileArg, UsageError, app, err, guarded, out
+from compliant.cli.common import FileArg, Outputs, app, err, guarded, out
+from compliant.io.atomic import write_text
 from compliant.io.scenario import load_any
+from compliant.models import cost
 from compliant.models.parameters import ParameterError, Scenario
 
 if TYPE_CHECKING:
@@ -62,28 +62,11 @@ def _bar() -> Iterator[Callable[[str, int, int], None]]:
         yield update
 
 
-def _check_output(path: Path) -> None:
-    if path.is_dir():
-        raise UsageError(f"-o {path}: is a folder; give a file name such as report.html")
-    if not path.parent.is_dir():
-        raise UsageError(f"-o {path}: folder {path.parent} does not exist")
+def _map_points(quick: bool) -> int:
+    from compliant.report.build import MAP_GRID
 
-
-def _write_atomically(path: Path, text: str) -> None:
-    """Write ``text`` beside ``path`` and rename it into place (never a partial page)."""
-    fd, tmp = tempfile.mkstemp(prefix=".compliant-report-", suffix=".html", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-        # mkstemp creates the file 0600; give it the mode a plain open() would.
-        mask = os.umask(0)
-        os.umask(mask)
-        os.chmod(tmp, 0o666 & ~mask)
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
+    nk, nt = MAP_GRID[quick]
+    return (nk + 1) * (nt + 1)
 
 
 @app.command()
@@ -101,17 +84,21 @@ def report(
     from compliant.report.build import build_report
     from compliant.report.html import render_html
 
-    _check_output(output)
+    outputs = Outputs()
+    outputs.file(output, "-o")
     loaded = load_any(file)
     arm = ""
     if isinstance(loaded, Scenario):
         sc = loaded
     else:  # an arm: its section, then the contact axis as a 1-DOF report
         sc, arm = _arm_report(loaded, quick)
+    cost.check(sc, "report")
+    cost.check_analysis(sc, _map_points(quick), "the report's stability map")
     with _bar() as progress:
         data = build_report(sc, quick=quick, progress=progress, source=file.name)
         page = render_html(data, progress=progress, arm_section=arm)
-    _write_atomically(output, page)
+    with outputs.writing() as tmp:
+        write_text(tmp[output], page)
     out.print(
         f"wrote {output} ({len(page.encode()) / 1024:.0f} KiB): recommendation "
         f"{data.recommendation}",

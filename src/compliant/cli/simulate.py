@@ -5,24 +5,26 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Annotated, Any
 
-import numpy as np
 import typer
 from rich.table import Table
 
 from compliant.cli.common import (
     FileArg,
     JsonOpt,
+    Outputs,
     UsageError,
     _architectures,
     _num,
     app,
     err,
+    esc,
     guarded,
     out,
     print_json,
-    staged,
 )
+from compliant.io.csv import write_csv
 from compliant.io.scenario import load_any
+from compliant.models import cost
 from compliant.models.parameters import Architecture, ParameterError, Scenario
 
 
@@ -50,24 +52,23 @@ def simulate(
         return
     scenario = loaded
     archs = _architectures(scenario, architecture)
+    outputs = Outputs()
+    if out_dir is not None:
+        files = outputs.folder(
+            out_dir, "--out", (*(f"{a.value}.csv" for a in archs), "simulation.png")
+        )
+    cost.check(scenario, "simulate", runs=len(archs), out=out_dir is not None)
     results = [run(scenario, a) for a in archs]
-    with staged(out_dir) as tmp:
-        if tmp is not None:
+    if outputs:
+        with outputs.writing() as tmp:
             for r in results:
-                np.savetxt(
-                    tmp / f"{r.architecture.value}.csv",
-                    r.table(),
-                    delimiter=",",
-                    header=",".join(COLUMNS),
-                    comments="",
-                    fmt="%.10g",
-                )
-            save_png(simulation_figure(results, scenario.name), str(tmp / "simulation.png"))
+                write_csv(tmp[files[f"{r.architecture.value}.csv"]], COLUMNS, r.table())
+            save_png(simulation_figure(results, scenario.name), str(tmp[files["simulation.png"]]))
     if as_json:
         print_json({r.architecture.value: r.summary() for r in results})
         return
     table = Table(
-        title=f"{scenario.name}: simulation ({scenario.simulation.duration:g} s at "
+        title=f"{esc(scenario.name)}: simulation ({scenario.simulation.duration:g} s at "
         f"{1.0 / scenario.control.sample_time:g} Hz)"
     )
     for col in (
@@ -140,24 +141,22 @@ def _simulate_arm(sc: Any, architecture: str, out_dir: Path | None, as_json: boo
     from compliant.simulate.multibody import simulate_arm
 
     archs = _arm_architectures(sc, architecture)
+    outputs = Outputs()
+    if out_dir is not None:
+        files = outputs.folder(
+            out_dir, "--out", (*(f"{a.value}.csv" for a in archs), "simulation.png")
+        )
     results = [simulate_arm(sc, a) for a in archs]
-    with staged(out_dir) as tmp:
-        if tmp is not None:
+    if outputs:
+        with outputs.writing() as tmp:
             for r in results:
-                np.savetxt(
-                    tmp / f"{r.architecture.value}.csv",
-                    r.table(),
-                    delimiter=",",
-                    header=",".join(r.columns),
-                    comments="",
-                    fmt="%.10g",
-                )
-            save_png(arm_simulation_figure(results, sc.name), str(tmp / "simulation.png"))
+                write_csv(tmp[files[f"{r.architecture.value}.csv"]], r.columns, r.table())
+            save_png(arm_simulation_figure(results, sc.name), str(tmp[files["simulation.png"]]))
     if as_json:
         print_json({r.architecture.value: r.summary() for r in results})
         return
     table = Table(
-        title=f"{sc.name}: multibody simulation ({sc.simulation.duration:g} s at "
+        title=f"{esc(sc.name)}: multibody simulation ({sc.simulation.duration:g} s at "
         f"{1.0 / sc.control.sample_time:g} Hz, {sc.arm.name}, along {sc.contact.name})"
     )
     for col in (

@@ -17,17 +17,20 @@ from compliant.cli.arm import AxisOpt, limits_arm, one_axis, parse_axes, print_a
 from compliant.cli.common import (
     FileArg,
     JsonOpt,
+    Outputs,
     SchedulerOpt,
     UsageError,
     app,
     err,
+    esc,
     guarded,
     out,
     print_json,
-    staged,
 )
 from compliant.executor import LOCAL, open_executor, parse_scheduler
+from compliant.io.csv import write_csv
 from compliant.io.scenario import load_any
+from compliant.models import cost
 from compliant.models.parameters import Architecture, Scenario
 
 if TYPE_CHECKING:
@@ -114,9 +117,7 @@ def _grid_csv(path: Path, x: Any, y: Any, columns: dict[str, np.ndarray]) -> Non
     for name, arr in columns.items():
         cols.append(np.asarray(arr, float).ravel())
         head.append(name)
-    np.savetxt(
-        path, np.column_stack(cols), delimiter=",", header=",".join(head), comments="", fmt="%.10g"
-    )
+    write_csv(path, head, np.column_stack(cols))
 
 
 #: Largest grid a sweep evaluates (memory, not time, is the limit).
@@ -128,19 +129,19 @@ def _axes(
 ) -> tuple[Axis, Axis | None]:
     from compliant.analysis.maps import parse_axis, z_width_axes
 
+    ay: Axis | None
     if preset == "z-width":
         dx, dy = z_width_axes(scenario)
-        return (
-            parse_axis(x, scenario, "--x") if x else dx,
-            parse_axis(y, scenario, "--y") if y else dy,
-        )
-    if x is None:
+        ax = parse_axis(x, scenario, "--x") if x else dx
+        ay = parse_axis(y, scenario, "--y") if y else dy
+    elif x is None:
         raise UsageError(
             "--x: required, as dotted.key=start:stop:count[:log] "
             "(e.g. environment.stiffness=1e2:1e7:400:log), or give --preset"
         )
-    ax = parse_axis(x, scenario, "--x")
-    ay = parse_axis(y, scenario, "--y") if y else None
+    else:
+        ax = parse_axis(x, scenario, "--x")
+        ay = parse_axis(y, scenario, "--y") if y else None
     if ay is not None and ay.key == ax.key:
         raise UsageError(f"--y {y}: must be a different key from --x ({ax.key})")
     n = len(ax.values) * (len(ay.values) if ay is not None else 1)
@@ -149,6 +150,26 @@ def _axes(
             f"--x/--y: {n:,} grid points; at most {MAX_GRID_POINTS:,} (about 1 kB of memory each)"
         )
     return ax, ay
+
+
+def _check_cost(scenario: Scenario, ax: Axis, ay: Axis | None, simulate: bool) -> None:
+    """Refuse, before any work, a map whose costliest point would pass the memory limit."""
+    worst = scenario
+    for a in (ax, ay):
+        if a is None:
+            continue
+        if a.key == "control.delay_steps":
+            worst = worst.replace(**{a.key: int(np.max(a.values))})
+        elif a.key == "control.sample_time":
+            worst = worst.replace(**{a.key: float(np.min(a.values))})
+        elif a.key == "simulation.duration":
+            worst = worst.replace(**{a.key: float(np.max(a.values))})
+    if simulate:
+        cost.check(worst, "simulate")
+        cost.check_analysis(worst)
+    else:
+        points = len(ax.values) * (len(ay.values) if ay is not None else 1)
+        cost.check_analysis(worst, points, "the map")
 
 
 def _simulated(
@@ -285,6 +306,9 @@ def sweep(
     scenario, arm = one_axis(file, axis)  # an arm: that axis' 1-DOF scenario
     arch = _architecture(scenario, architecture, preset)
     ax, ay = _axes(scenario, x, y, preset)
+    _check_cost(scenario, ax, ay, simulate)
+    outputs = Outputs()
+    files = outputs.folder(out_dir, "--out", ("map.csv", "map.png")) if out_dir is not None else {}
     if simulate and not sampled:
         raise UsageError("--simulate runs the sampled-data simulator; drop --time continuous")
     if simulate:
@@ -296,10 +320,10 @@ def sweep(
             "peak_force": sm.peak_force,
             "final_force": sm.final_force,
         }
-        with staged(out_dir) as tmp:
-            if tmp is not None:
-                _grid_csv(tmp / "map.csv", ax, ay, columns)
-                save_png(simulation_map_figure(sm, scenario.name), str(tmp / "map.png"))
+        if outputs:
+            with outputs.writing() as tmp:
+                _grid_csv(tmp[files["map.csv"]], ax, ay, columns)
+                save_png(simulation_map_figure(sm, scenario.name), str(tmp[files["map.png"]]))
         if as_json:
             print_axes_json(
                 arm,
@@ -355,10 +379,10 @@ def sweep(
     if m.passive is not None:  # no column rather than NaN where no passivity test applies
         columns["passive"] = m.passive
     columns[m.value_name] = m.value
-    with staged(out_dir) as tmp:
-        if tmp is not None:
-            _grid_csv(tmp / "map.csv", ax, ay, columns)
-            save_png(stability_map_figure(m, scenario.name, reference), str(tmp / "map.png"))
+    if outputs:
+        with outputs.writing() as tmp:
+            _grid_csv(tmp[files["map.csv"]], ax, ay, columns)
+            save_png(stability_map_figure(m, scenario.name, reference), str(tmp[files["map.png"]]))
     if as_json:
         print_axes_json(
             arm,
@@ -403,7 +427,7 @@ def _summary(
     method: str | None = None,
 ) -> None:
     n = stable.size
-    table = Table(title=f"{name}: {arch.value}, {time}, {n} grid points")
+    table = Table(title=f"{esc(name)}: {arch.value}, {time}, {n} grid points")
     table.add_column("quantity")
     table.add_column("value")
     table.add_row("x", f"{ax.key}: {ax.values[0]:.4g} .. {ax.values[-1]:.4g} ({len(ax)})")
@@ -478,6 +502,13 @@ def limits(
 
     def run_one(scenario: Scenario) -> tuple[Any, Any]:
         arch = _architecture(scenario, architecture, None)
+        if param == "control.delay_steps":
+            from compliant.analysis.limits import default_range
+
+            top = hi if hi is not None else default_range(scenario, param)[1]
+            cost.check_analysis(scenario.replace(**{param: int(min(top, 1000))}))
+        else:
+            cost.check_analysis(scenario)
         res = find(
             scenario, arch, param, lo, hi, sampled=sampled, passive=not no_passive, executor=ex
         )
@@ -512,7 +543,7 @@ def limits(
         print_json(as_dict(arch, res))
         return
     table = Table(
-        title=f"{scenario.name}: {arch.value}, {time}: {res.key} in "
+        title=f"{esc(scenario.name)}: {arch.value}, {time}: {res.key} in "
         f"[{res.range[0]:.6g}, {res.range[1]:.6g}]"
     )
     table.add_column("flag")

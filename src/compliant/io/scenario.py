@@ -14,7 +14,14 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 import tomli_w
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
 
 from compliant.models.parameters import (
     AdmittanceSpring,
@@ -150,6 +157,10 @@ class TaskIn(_Section):
     max_rendering_error: Num | None = None
 
 
+#: Longest scenario name (characters); it titles tables, figures and reports.
+MAX_NAME = 200
+
+
 class ScenarioIn(_Section):
     name: str = "scenario"
     robot: RobotIn
@@ -160,6 +171,18 @@ class ScenarioIn(_Section):
     reference: ReferenceIn
     simulation: SimulationIn = SimulationIn()
     task: TaskIn = TaskIn()
+
+    @field_validator("name")
+    @classmethod
+    def _one_line(cls, v: str) -> str:
+        if len(v) > MAX_NAME:
+            raise ValueError(f"{len(v)} characters; at most {MAX_NAME}")
+        bad = next((c for c in v if not c.isprintable()), None)
+        if bad is not None:
+            raise ValueError(
+                f"{v[:40]!r} contains the control character {bad!r}; one line of printable text"
+            )
+        return v
 
 
 _UNITS = {
@@ -302,16 +325,76 @@ def from_dict(data: dict[str, Any]) -> Scenario:
     return scenario
 
 
-def _read(path: str | Path) -> dict[str, Any]:
+#: Largest scenario file read (bytes): far above any real scenario, and a cap
+#: that keeps ``/dev/zero`` or a huge file from being read into memory.
+MAX_FILE_BYTES = 1 << 20
+#: Deepest nesting of tables and arrays accepted (a scenario needs 3; an arm 4).
+MAX_DEPTH = 8
+
+
+def _too_deep(obj: Any) -> str | None:
+    """The first key path nested deeper than :data:`MAX_DEPTH`, iteratively (no recursion)."""
+    stack: list[tuple[Any, str, int]] = [(obj, "", 0)]
+    while stack:
+        node, path, depth = stack.pop()
+        if depth > MAX_DEPTH:
+            return path or "(top level)"
+        if isinstance(node, dict):
+            stack.extend((v, f"{path}.{k}" if path else str(k), depth + 1) for k, v in node.items())
+        elif isinstance(node, list):
+            stack.extend((v, f"{path}[{i}]", depth + 1) for i, v in enumerate(node))
+    return None
+
+
+def read_text(path: str | Path) -> str:
+    """The text of a scenario file: at most :data:`MAX_FILE_BYTES`, UTF-8, no NUL bytes."""
     p = Path(path)
     try:
-        text = p.read_text()
+        if p.is_dir():
+            raise ScenarioError(f"{p}: is a folder, not a scenario file")
+        with open(p, "rb") as f:
+            raw = f.read(MAX_FILE_BYTES + 1)
     except OSError as err:
         raise ScenarioError(f"{p}: cannot read scenario file ({err.strerror})") from None
+    if len(raw) > MAX_FILE_BYTES:
+        raise ScenarioError(
+            f"{p}: larger than {MAX_FILE_BYTES // 1024} KiB; not a scenario file (TOML text)"
+        )
     try:
-        return tomllib.loads(text)
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise ScenarioError(
+            f"{p}: not UTF-8 text (byte 0x{raw[err.start]:02x} at offset {err.start}); "
+            "a scenario file is TOML text"
+        ) from None
+    if "\x00" in text:
+        raise ScenarioError(f"{p}: contains NUL bytes (binary data); a scenario file is TOML text")
+    return text
+
+
+def parse(text: str, source: str = "scenario") -> dict[str, Any]:
+    """TOML text as a mapping, nested at most :data:`MAX_DEPTH` levels; ``source`` names it."""
+    try:
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
-        raise ScenarioError(f"{p}: not valid TOML ({err})") from None
+        raise ScenarioError(f"{source}: not valid TOML ({err})") from None
+    except RecursionError:
+        raise ScenarioError(
+            f"{source}: tables or arrays nested too deeply (at most {MAX_DEPTH} levels)"
+        ) from None
+    where = _too_deep(data)
+    if where is not None:
+        raise ScenarioError(f"{where}: nested too deeply (at most {MAX_DEPTH} levels)")
+    return data
+
+
+def _read(path: str | Path) -> dict[str, Any]:
+    return parse(read_text(path), str(path))
+
+
+def loads(text: str, source: str = "scenario") -> Scenario:
+    """Parse and validate 1-DOF scenario TOML text; ``source`` names it in messages."""
+    return from_dict(parse(text, source))
 
 
 def load_any(path: str | Path) -> Scenario | ArmScenario:
@@ -331,17 +414,8 @@ def load_arm(path: str | Path) -> ArmScenario:
 
 
 def load(path: str | Path) -> Scenario:
-    """Read and validate a scenario TOML file."""
-    p = Path(path)
-    try:
-        text = p.read_text()
-    except OSError as err:
-        raise ScenarioError(f"{p}: cannot read scenario file ({err.strerror})") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as err:
-        raise ScenarioError(f"{p}: not valid TOML ({err})") from None
-    return from_dict(data)
+    """Read and validate a 1-DOF scenario TOML file."""
+    return from_dict(_read(path))
 
 
 def to_dict(sc: Scenario) -> dict[str, Any]:

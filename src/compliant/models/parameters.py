@@ -18,6 +18,15 @@ MIN_M, MAX_M = 1e-6, 1e6  # kg
 MAX_K = 1e12  # N/m
 MAX_D = 1e9  # N s/m
 MAX_HZ = 1e6  # Hz
+MIN_T_S, MAX_T_S = 1e-7, 1.0  # s, control.sample_time
+#: Every position (surface, reference, start) within this distance of x = 0, m;
+#: with the stiffness bound, forces stay far from floating-point overflow.
+MAX_X = 1e3  # m
+MAX_F = 1e12  # N: forces (limits, noise, bias)
+MAX_V = 1e6  # m/s
+MAX_DIVERGENCE = 1e6  # m, simulation.divergence_limit
+MAX_TIME = 1e6  # s, trajectory times
+MIN_DT = 1e-9  # s, between consecutive trajectory points
 
 
 class ParameterError(ValueError):
@@ -200,9 +209,9 @@ class Robot:
         _check("robot", "damping", self.damping, lo=0.0, hi=MAX_D)
         _check("robot", "stiffness", self.stiffness, lo=0.0, hi=MAX_K)
         if self.force_limit is not None:
-            _check("robot", "force_limit", self.force_limit, lo=0.0, lo_strict=True)
+            _check("robot", "force_limit", self.force_limit, lo=0.0, lo_strict=True, hi=MAX_F)
         if self.velocity_limit is not None:
-            _check("robot", "velocity_limit", self.velocity_limit, lo=0.0, lo_strict=True)
+            _check("robot", "velocity_limit", self.velocity_limit, lo=0.0, lo_strict=True, hi=MAX_V)
 
 
 @dataclass(frozen=True)
@@ -235,7 +244,7 @@ class Environment:
     def __post_init__(self) -> None:
         _check("environment", "stiffness", self.stiffness, lo=0.0, hi=MAX_K)
         _check("environment", "damping", self.damping, lo=0.0, hi=MAX_D)
-        _check("environment", "position", self.position)
+        _check("environment", "position", self.position, lo=-MAX_X, hi=MAX_X)
         for name in ("stiffness_range", "damping_range"):
             rng = getattr(self, name)
             if rng is None:
@@ -289,9 +298,18 @@ class Target:
 
     @staticmethod
     def from_damping_ratio(mass: float, stiffness: float, damping_ratio: float) -> Target:
-        """Target with ``D_d = 2 zeta sqrt(M_d K_d)``."""
+        """Target with ``D_d = 2 zeta sqrt(M_d K_d)``; ``D_d`` must stay within its bound."""
         _check("target", "damping_ratio", damping_ratio, lo=0.0)
-        return Target(mass, 2.0 * damping_ratio * math.sqrt(mass * stiffness), stiffness)
+        _check("target", "mass", mass, lo=MIN_M, hi=MAX_M)
+        _check("target", "stiffness", stiffness, lo=0.0, hi=MAX_K)
+        damping = 2.0 * damping_ratio * math.sqrt(mass * stiffness)
+        if not damping <= MAX_D:
+            raise ParameterError(
+                f"target.damping_ratio = {damping_ratio!r}: gives target.damping = "
+                f"{damping:.4g} N s/m (with target.mass = {mass!r}, target.stiffness = "
+                f"{stiffness!r}); at most {MAX_D:g}"
+            )
+        return Target(mass, damping, stiffness)
 
 
 @dataclass(frozen=True)
@@ -318,9 +336,9 @@ class ForceSensor:
     bias: float = 0.0
 
     def __post_init__(self) -> None:
-        _check("force_sensor", "noise_std", self.noise_std, lo=0.0)
+        _check("force_sensor", "noise_std", self.noise_std, lo=0.0, hi=MAX_F)
         _check("force_sensor", "cutoff_hz", self.cutoff_hz, lo=0.0, hi=MAX_HZ)
-        _check("force_sensor", "bias", self.bias)
+        _check("force_sensor", "bias", self.bias, lo=-MAX_F, hi=MAX_F)
 
     @property
     def present(self) -> bool:
@@ -365,7 +383,7 @@ class Control:
     admittance_spring: AdmittanceSpring = AdmittanceSpring.VIRTUAL
 
     def __post_init__(self) -> None:
-        _check("control", "sample_time", self.sample_time, lo=1e-7, hi=1.0)
+        _check("control", "sample_time", self.sample_time, lo=MIN_T_S, hi=MAX_T_S)
         if (
             isinstance(self.delay_steps, bool)
             or not isinstance(self.delay_steps, int)
@@ -410,7 +428,7 @@ class Reference:
     trajectory: tuple[tuple[float, float], ...] | None = None
 
     def __post_init__(self) -> None:
-        _check("reference", "position", self.position)
+        _check("reference", "position", self.position, lo=-MAX_X, hi=MAX_X)
         if self.trajectory is not None:
             if len(self.trajectory) < 1:
                 raise ParameterError("reference.trajectory = []: needs at least one [t, x] point")
@@ -420,11 +438,12 @@ class Reference:
                     raise ParameterError(
                         f"reference.trajectory[{i}] = {list(pt)!r}: must be a pair [t, x]"
                     )
-                _check("reference", f"trajectory[{i}][0]", pt[0], lo=0.0)
-                _check("reference", f"trajectory[{i}][1]", pt[1])
-                if pt[0] <= last:
+                _check("reference", f"trajectory[{i}][0]", pt[0], lo=0.0, hi=MAX_TIME)
+                _check("reference", f"trajectory[{i}][1]", pt[1], lo=-MAX_X, hi=MAX_X)
+                if not pt[0] >= last + MIN_DT:
                     raise ParameterError(
-                        f"reference.trajectory[{i}][0] = {pt[0]!r}: times must increase strictly"
+                        f"reference.trajectory[{i}][0] = {pt[0]!r}: times must increase, "
+                        f"by at least {MIN_DT:g} s from one point to the next"
                     )
                 last = pt[0]
 
@@ -457,10 +476,17 @@ class Simulation:
 
     def __post_init__(self) -> None:
         _check("simulation", "duration", self.duration, lo=0.0, lo_strict=True, hi=3600.0)
-        _check("simulation", "initial_position", self.initial_position)
+        _check("simulation", "initial_position", self.initial_position, lo=-MAX_X, hi=MAX_X)
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise ParameterError(f"simulation.seed = {self.seed!r}: must be a whole number >= 0")
-        _check("simulation", "divergence_limit", self.divergence_limit, lo=0.0, lo_strict=True)
+        _check(
+            "simulation",
+            "divergence_limit",
+            self.divergence_limit,
+            lo=0.0,
+            lo_strict=True,
+            hi=MAX_DIVERGENCE,
+        )
 
 
 @dataclass(frozen=True)
@@ -488,7 +514,7 @@ class Task:
 
     def __post_init__(self) -> None:
         if self.max_force is not None:
-            _check("task", "max_force", self.max_force, lo=0.0, lo_strict=True)
+            _check("task", "max_force", self.max_force, lo=0.0, lo_strict=True, hi=MAX_F)
         if self.max_rendering_error is not None:
             _check("task", "max_rendering_error", self.max_rendering_error, lo=0.0, lo_strict=True)
 

@@ -65,7 +65,8 @@ def bode_figure(analysis: ScenarioAnalysis, title: str = "") -> Figure:
         ax_m.legend(loc="best", ncol=2)
         ax_m.set_title(
             title
-            or f"{analysis.scenario.name}: rendered port impedance Z_r = F_ext / V (robot alone)"
+            or f"{analysis.scenario.name}: rendered port impedance Z_r = F_ext / V (robot alone)",
+            parse_math=False,  # a scenario name is text: "$" is no mathtext
         )
     return fig
 
@@ -109,5 +110,5 @@ def pole_map_figure(analysis: ScenarioAnalysis, title: str = "") -> Figure:
         for ax in (ax_s, ax_z):
             ax.legend(loc="best")
         if title:
-            fig.suptitle(title)
+            fig.suptitle(title, parse_math=False)
     return fig

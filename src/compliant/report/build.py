@@ -39,7 +39,13 @@ from compliant.choose.targets import TARGETS, verified_export_text
 from compliant.choose.tune import TuneResult, tune
 from compliant.io.export import ExportError
 from compliant.io.snippets import FORMATS
-from compliant.models.parameters import Architecture, ParameterError, Scenario
+from compliant.models.parameters import (
+    MAX_K,
+    MIN_T_S,
+    Architecture,
+    ParameterError,
+    Scenario,
+)
 from compliant.simulate.engine import simulate
 from compliant.simulate.results import SimulationResult
 
@@ -208,16 +214,20 @@ def map_axes(sc: Scenario, quick: bool) -> tuple[np.ndarray, np.ndarray]:
     """Stiffness (N/m) and sample-time (s) values of the map, log-spaced.
 
     Stiffness: a decade below the softest and above the stiffest environment
-    (nominal included); sample time: a decade either side of ``T_s``, at most
-    1 s (the largest a scenario allows). The operating point (``K_e``, ``T_s``)
-    is a grid point, so the map there is the analysis of the scenario itself.
+    (nominal included), at most 1e12 N/m; sample time: a decade either side of
+    ``T_s``, within 1e-7 .. 1 s. Both stay inside the scenario bounds, so the
+    map never evaluates a value the user could not have written. The
+    operating point (``K_e``, ``T_s``) is a grid point, so the map there is
+    the analysis of the scenario itself.
     """
     env = sc.environment
     k_lo, k_hi = env.stiffness_range or (env.stiffness, env.stiffness)
     k0, k1 = _span(min(k_lo, env.stiffness), max(k_hi, env.stiffness), MAP_DECADES)
+    k1 = min(k1, MAX_K)
+    k0 = min(k0, k1 / 10.0)
     T = sc.control.sample_time
     t0, t1 = _span(T, T, MAP_DECADES)
-    t1 = min(t1, MAX_SAMPLE_TIME)
+    t0, t1 = max(t0, MIN_T_S), min(t1, MAX_SAMPLE_TIME)
     nk, nt = MAP_GRID[quick]
     return _with_point(np.geomspace(k0, k1, nk), env.stiffness), _with_point(
         np.geomspace(t0, t1, nt), T

@@ -11,6 +11,7 @@ from collections.abc import Sequence
 from typing import Any
 
 import matplotlib
+import numpy as np
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
@@ -43,6 +44,30 @@ def color(name: str) -> str:
     return COLORS.get(name, "#555555")
 
 
+#: Points per line a figure draws at most; longer runs are drawn as the
+#: minimum and maximum of each of this many buckets (their envelope), which
+#: looks the same at any printable resolution and keeps long runs cheap.
+MAX_PLOT_POINTS = 4000
+
+
+def envelope(
+    t: np.ndarray, y: np.ndarray, n: int = MAX_PLOT_POINTS
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(t, y)`` reduced to the first sample, minimum and maximum of ``n`` buckets."""
+    size = len(t)
+    if size <= 3 * n:
+        return t, y
+    b = -(-size // n)
+    nb = size // b
+    head = y[: nb * b].reshape(nb, b)
+    offset = np.arange(nb) * b
+    idx = np.concatenate(
+        [offset, offset + np.argmin(head, axis=1), offset + np.argmax(head, axis=1)]
+    )
+    idx = np.unique(np.concatenate([idx, np.arange(nb * b, size, b), [size - 1]]))
+    return t[idx], y[idx]
+
+
 def simulation_figure(results: Sequence[SimulationResult], title: str = "") -> Figure:
     """Position (with the command) and contact force of each run against time."""
     with plt.rc_context(STYLE):
@@ -50,16 +75,15 @@ def simulation_figure(results: Sequence[SimulationResult], title: str = "") -> F
         for r in results:
             name = r.architecture.value
             c = color(name)
-            ax_x.plot(r.t, r.x * 1e3, color=c, label=f"{name}: x")
+            ax_x.plot(*envelope(r.t, r.x * 1e3), color=c, label=f"{name}: x")
             ax_x.plot(
-                r.t,
-                r.x_c * 1e3,
+                *envelope(r.t, r.x_c * 1e3),
                 color=c,
                 ls="--",
                 lw=0.8,
                 label=f"{name}: {'x_c' if name != 'impedance' else 'x_d'}",
             )
-            ax_f.plot(r.t, r.f_ext, color=c, label=f"{name}: f_ext")
+            ax_f.plot(*envelope(r.t, r.f_ext), color=c, label=f"{name}: f_ext")
             if r.diverged_at is not None:
                 ax_x.axvline(r.diverged_at, color=c, ls=":", lw=1)
         ax_x.set_ylabel("position x (mm)")
@@ -68,7 +92,7 @@ def simulation_figure(results: Sequence[SimulationResult], title: str = "") -> F
         ax_x.legend(loc="best", ncol=2)
         ax_f.legend(loc="best")
         if title:
-            ax_x.set_title(title)
+            ax_x.set_title(title, parse_math=False)  # a scenario name: no mathtext
     return fig
 
 

@@ -34,6 +34,24 @@ class ReferenceCurve:
     y: np.ndarray
 
 
+#: Cells per axis a map figure draws at most: about its width in pixels. A
+#: finer grid is drawn every k-th row and column (its CSV keeps every point),
+#: so drawing the largest grid a sweep accepts costs less than computing it
+#: (benchmarks/bench_csv.py).
+MAX_CELLS = 300
+
+
+def _every(n: int) -> int:
+    return max(1, -(-n // MAX_CELLS))
+
+
+def _thin(x: np.ndarray, y: np.ndarray, *grids: np.ndarray) -> tuple[np.ndarray, ...]:
+    """``x``, ``y`` and ``(len(y), len(x))`` grids, every k-th point kept (last one too)."""
+    ix = np.unique(np.r_[np.arange(0, len(x), _every(len(x))), len(x) - 1])
+    iy = np.unique(np.r_[np.arange(0, len(y), _every(len(y))), len(y) - 1])
+    return (x[ix], y[iy], *(np.asarray(g)[np.ix_(iy, ix)] for g in grids))
+
+
 def _label(axis: Axis) -> str:
     return axis.key
 
@@ -81,7 +99,11 @@ def stability_map_figure(
             ax.set_ylabel(name)
             _scale(ax, m.x, "x")
         else:
-            x, y = m.x.values, m.y.values
+            stable_grid = np.asarray(m.stable)
+            passive_grid = np.asarray(m.passive) if m.passive is not None else stable_grid
+            x, y, value, stable_grid, passive_grid = _thin(
+                m.x.values, m.y.values, value, stable_grid, passive_grid
+            )
             mesh = ax.pcolormesh(
                 x,
                 y,
@@ -94,12 +116,12 @@ def stability_map_figure(
             fig.colorbar(mesh, ax=ax, label=name)
             _scale(ax, m.x, "x")
             _scale(ax, m.y, "y")
-            if _has_edge(m.stable):
-                ax.contour(x, y, m.stable.astype(float), levels=[0.5], **STABLE_EDGE)
+            if _has_edge(stable_grid):
+                ax.contour(x, y, stable_grid.astype(float), levels=[0.5], **STABLE_EDGE)
             handles.append(Line2D([], [], color="black", lw=1.6, label="stability boundary"))
             if m.passive is not None:
-                if _has_edge(m.passive):
-                    ax.contour(x, y, m.passive.astype(float), levels=[0.5], **PASSIVE_EDGE)
+                if _has_edge(passive_grid):
+                    ax.contour(x, y, passive_grid.astype(float), levels=[0.5], **PASSIVE_EDGE)
                 handles.append(
                     Line2D([], [], color="#2ca02c", lw=1.6, ls="--", label="passivity boundary")
                 )
@@ -110,9 +132,14 @@ def stability_map_figure(
             (line,) = ax.plot(r.x, r.y, color="#ff7f0e", lw=1.2, ls=":", label=r.label)
             handles.append(line)
         ax.set_xlabel(_label(m.x))
-        ax.legend(handles=handles, loc="best")
+        # "best" tests every mesh cell for overlap (minutes on a large grid) and
+        # a heatmap has no empty corner anyway: a fixed place for two axes.
+        ax.legend(handles=handles, loc="best" if m.y is None else "upper right")
         time = "sampled" if m.sampled else "continuous"
-        ax.set_title(f"{title + ': ' if title else ''}{m.architecture.value}, {time}, in contact")
+        ax.set_title(
+            f"{title + ': ' if title else ''}{m.architecture.value}, {time}, in contact",
+            parse_math=False,  # a scenario name is text: "$" is no mathtext
+        )
     return fig
 
 
@@ -135,7 +162,7 @@ def simulation_map_figure(m: SimulationMap, title: str = "") -> Figure:
                 loc="best",
             )
         else:
-            x, y = m.x.values, m.y.values
+            x, y, peak, stable_grid = _thin(m.x.values, m.y.values, peak, np.asarray(m.stable))
             finite = peak[np.isfinite(peak) & (peak > 0)]
             norm = (
                 mcolors.LogNorm(finite.min(), max(finite.max(), finite.min() * 1.01))
@@ -155,19 +182,20 @@ def simulation_map_figure(m: SimulationMap, title: str = "") -> Figure:
             fig.colorbar(mesh, ax=ax, label="peak |f_ext| (N); grey: diverged")
             _scale(ax, m.x, "x")
             _scale(ax, m.y, "y")
-            if _has_edge(m.stable):
-                ax.contour(x, y, m.stable.astype(float), levels=[0.5], **STABLE_EDGE)
+            if _has_edge(stable_grid):
+                ax.contour(x, y, stable_grid.astype(float), levels=[0.5], **STABLE_EDGE)
             ax.legend(
                 handles=[
                     Line2D([], [], color="black", lw=1.6, label="stable (simulated) boundary")
                 ],
-                loc="best",
+                loc="upper right",  # not "best": it tests every mesh cell
             )
             ax.set_ylabel(_label(m.y))
         ax.set_xlabel(_label(m.x))
         ax.set_title(
             f"{title + ': ' if title else ''}{m.architecture.value}, simulated "
-            f"{m.duration:g} s per point"
+            f"{m.duration:g} s per point",
+            parse_math=False,
         )
     return fig
 
