@@ -98,3 +98,44 @@ def test_export_cli_on_an_arm(tmp_path, definition):
     assert params["admittance"]["selected_axes"] == [False, False, True, False, False, False]
     code, _, err = run("export", str(ur5), "--format", "json")
     assert code == 2 and "an arm exports ros2-admittance or franka-impedance" in err
+
+
+def test_franka_arm_export_ratio_includes_the_robot_damping(tmp_path):
+    """The arm export's ratios, against the Panda's own Pinocchio dynamics computed here.
+
+    ``(2 sqrt(K) + d_u) / (2 sqrt(m_u K))`` as the single-axis export (docs/exports.md),
+    with ``m_u = 1 / (u^T J M^-1 J^T u)`` and ``d_u`` the URDF joint damping seen
+    through the motion shape ``M^-1 J^T u m_u``; ``gains`` the scenario's damping.
+    """
+    import numpy as np
+    import pinocchio as pin
+
+    from compliant.models.arm import robots_folder
+
+    full = pin.buildModelFromUrdf(str(robots_folder() / "panda_description/urdf/panda.urdf"))
+    fingers = [full.getJointId(n) for n in full.names if "finger" in n]
+    model = pin.buildReducedModel(full, fingers, pin.neutral(full))
+    data = model.createData()
+    q = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])
+    pin.computeJointJacobians(model, data, q)
+    pin.updateFramePlacements(model, data)
+    J = pin.getFrameJacobian(
+        model, data, model.getFrameId("panda_hand_tcp"), pin.LOCAL_WORLD_ALIGNED
+    )
+    M = np.triu(pin.crba(model, data, q))  # CRBA fills the upper triangle
+    Minv = np.linalg.inv(M + np.triu(M, 1).T)
+    path = edited(tmp_path, "arm_panda_surface.toml", {"arm.configurations": "random:2"})
+    code, text, err = run("export", str(path), "--format", "franka-impedance")
+    assert code == 0, err
+    out = yaml.safe_load(text)
+    for i, a in enumerate(("x", "y", "z", "rx", "ry", "rz")):
+        K, D = (200.0, 28.28) if i < 3 else (10.0, 6.32)  # the example's target
+        m = 1.0 / (J[i] @ Minv @ J[i])
+        d = float((model.damping * (Minv @ J[i] * m) ** 2).sum())
+        assert out["applied"][a]["damping_ratio"] == pytest.approx(
+            (2.0 * math.sqrt(K) + d) / (2.0 * math.sqrt(m * K)), rel=1e-9
+        )
+        assert out["gains"][a]["damping"] == pytest.approx(D)
+        assert out["gains"][a]["damping_ratio"] == pytest.approx(
+            (D + d) / (2.0 * math.sqrt(m * K)), rel=1e-9
+        )

@@ -527,12 +527,16 @@ def export_arm(sc: ArmScenario, fmt: str, axis: str | None, out_file: Path | Non
             )
         elif fmt == "franka-impedance":
             k = {a: sc.target.stiffness[AXES.index(a)] for a in usable}
-            m = {a: float(one.robot.mass) for a, one in usable.items() if isinstance(one, Scenario)}
+            ones_ok = {a: one for a, one in usable.items() if isinstance(one, Scenario)}
+            m = {a: float(one.robot.mass) for a, one in ones_ok.items()}
+            d_r = {a: float(one.robot.damping) for a, one in ones_ok.items()}
+            d_t = {a: float(one.target.damping) for a, one in ones_ok.items()}
             text = to_yaml(
-                franka_impedance_arm(k, m, sc.nullspace_stiffness),
+                franka_impedance_arm(k, m, sc.nullspace_stiffness, d_r, d_t),
                 f"compliant: Franka Cartesian impedance for {sc.name!r}\n"
-                "applied: the damping 2 sqrt(K) and the damping ratio it gives on each "
-                "axis' apparent mass",
+                "applied: the damping 2 sqrt(K) and the damping ratio it gives (with the "
+                "robot's own damping) on each axis' apparent mass; gains: the scenario's "
+                "target damping (for cartesian_damping_target_) and its ratio",
             )
         else:
             raise UsageError(

@@ -96,6 +96,8 @@ def franka_impedance_arm(
     stiffness: Mapping[str, float],
     apparent_mass: Mapping[str, float],
     nullspace_stiffness: float = 0.0,
+    robot_damping: Mapping[str, float] | None = None,
+    target_damping: Mapping[str, float] | None = None,
 ) -> dict[str, Any]:
     """franka_ros Cartesian impedance example parameters, and what they apply on each axis.
 
@@ -103,8 +105,13 @@ def franka_impedance_arm(
     ``rotational_stiffness`` (rx ry rz) and damping ``2 sqrt(K)``
     (``cartesian_impedance_example_controller.cpp``, ``complianceParamCallback``).
     Each group's stiffness must be the same on its axes; on an axis of apparent
-    mass ``m`` the damping ratio it gives is ``2 sqrt(K) / (2 sqrt(m K)) = 1 /
-    sqrt(m)``.
+    mass ``m`` and own damping ``d`` (the reduction's joint damping along the
+    axis, which the PD law keeps) the damping ratio it gives is
+    ``(2 sqrt(K) + d) / (2 sqrt(m K))`` (``1 / sqrt(m)`` for ``d = 0``), as the
+    single-axis :func:`~compliant.io.export.franka_impedance` reports it.
+    ``gains`` holds, per axis of ``target_damping``, the damping the scenario
+    asks for and the ratio it gives, ``(D + d) / (2 sqrt(m K))``: the value to
+    put in ``cartesian_damping_target_`` in place of ``2 sqrt(K)``.
 
     Parameters
     ----------
@@ -112,6 +119,10 @@ def franka_impedance_arm(
         N/m or N m/rad per axis (at least one axis of each group written).
     apparent_mass : mapping axis -> float
         kg or kg m^2 per axis (the reduction's).
+    robot_damping : mapping axis -> float, optional
+        N s/m or N m s/rad per axis (the reduction's); absent axes: 0.
+    target_damping : mapping axis -> float, optional
+        The damping the scenario's target asks for per axis.
     """
     groups = {"translational_stiffness": AXES[:3], "rotational_stiffness": AXES[3:]}
     cfg: dict[str, float] = {}
@@ -135,15 +146,29 @@ def franka_impedance_arm(
             f"nullspace_stiffness {nullspace_stiffness:g} is outside the cfg range [{lo:g}, {hi:g}]"
         )
     cfg["nullspace_stiffness"] = float(nullspace_stiffness)
+    own = robot_damping or {}
+
+    def ratio(m: float | None, k: float, damping: float) -> float | None:
+        return None if m is None or k == 0 else damping / (2.0 * math.sqrt(m * k))
+
     applied: dict[str, Any] = {}
+    wanted: dict[str, Any] = {}
     for a in AXES:
         k = cfg["rotational_stiffness" if a in AXES[3:] else "translational_stiffness"]
         d = 2.0 * math.sqrt(k)
         m = apparent_mass.get(a)
+        d_r = float(own.get(a, 0.0))
         applied[a] = {
             "stiffness": k,
             "damping": d,
+            "robot_damping": d_r,
             "apparent_mass": m,
-            "damping_ratio": None if m is None or k == 0 else d / (2.0 * math.sqrt(m * k)),
+            "damping_ratio": ratio(m, k, d + d_r),
         }
-    return {"controller": FRANKA_CONTROLLER, "parameters": cfg, "applied": applied}
+        if target_damping is not None and a in target_damping:
+            D = float(target_damping[a])
+            wanted[a] = {"stiffness": k, "damping": D, "damping_ratio": ratio(m, k, D + d_r)}
+    out: dict[str, Any] = {"controller": FRANKA_CONTROLLER, "parameters": cfg, "applied": applied}
+    if target_damping is not None:
+        out["gains"] = wanted
+    return out
