@@ -139,3 +139,50 @@ def test_franka_arm_export_ratio_includes_the_robot_damping(tmp_path):
         assert out["gains"][a]["damping_ratio"] == pytest.approx(
             (D + d) / (2.0 * math.sqrt(m * K)), rel=1e-9
         )
+
+
+def test_ur5_ros2_export_is_stable_in_the_ros2_reference_over_the_range(tmp_path):
+    """The exported z axis in the independent ros2 rule (tests/controllers/ros2_reference.py).
+
+    The robot along the tool's z is built here from Pinocchio (apparent mass and
+    the joint servo seen through ``M^-1 J^T u m_u``), not from the reduction;
+    the loop has the scenario's one sample of delay, over its ``K_e`` range.
+    """
+    import numpy as np
+    import pinocchio as pin
+
+    from compliant.models.arm import robots_folder
+    from tests.controllers.ros2_reference import Servoed, spectral_radius
+
+    model = pin.buildModelFromUrdf(str(robots_folder() / "ur_description/urdf/ur5_robot.urdf"))
+    data = model.createData()
+    q = np.array([0.0, -1.571, 1.571, -1.571, -1.571, 0.0])
+    pin.computeJointJacobians(model, data, q)
+    pin.updateFramePlacements(model, data)
+    Jz = pin.getFrameJacobian(model, data, model.getFrameId("tool0"), pin.LOCAL)[2]
+    M = np.triu(pin.crba(model, data, q))
+    Minv = np.linalg.inv(M + np.triu(M, 1).T)
+    m = 1.0 / (Jz @ Minv @ Jz)
+    shape = Minv @ Jz * m
+    kp = np.array([20000.0] * 3 + [4000.0] * 3)  # the example's [arm.joint_servo]
+    kv = np.array([400.0] * 3 + [60.0] * 3)
+    robot = Servoed(
+        m,
+        float((model.damping * shape**2).sum()),
+        float((kp * shape**2).sum()),
+        float((kv * shape**2).sum()),
+    )
+    ur5 = edited(tmp_path, "arm_ur5_hand_guiding.toml", {"arm.configurations": "random:2"})
+    code, text, err = run("export", str(ur5), "--format", "ros2-admittance", "--axis", "z")
+    assert code == 0, err
+    p = yaml.safe_load(text)["admittance_controller"]["ros__parameters"]
+    assert p["command_interfaces"] == ["position", "velocity"]
+    rule = {
+        "mass": p["admittance"]["mass"][2],
+        "damping_ratio": p["admittance"]["damping_ratio"][2],
+        "stiffness": p["admittance"]["stiffness"][2],
+        "joint_damping": p["admittance"]["joint_damping"],
+        "filter_coefficient": p["ft_sensor"]["filter_coefficient"],
+    }
+    for k_e in np.geomspace(100.0, 1000.0, 7):  # environment.stiffness_range, D_e = 20
+        assert spectral_radius(robot, rule, k_e, 20.0, 0.002, delay=1) < 1.0
