@@ -32,6 +32,14 @@ from compliant.models.parameters import Interface, Scenario
 #: Binary refinement levels kept for locating mode switches inside a sample:
 #: level j advances ``T_s / 2**j``, so events are located to ``T_s / 2**LEVELS``.
 LEVELS = 20
+#: Sub-steps inside a sample are at most this fraction of the period of the
+#: fastest oscillatory mode of the plant's current mode (each sub-step checks the
+#: mode at its end and, from the derivatives at both ends, whether a switch could
+#: have come and gone inside it).
+SUBSTEP_FRACTION = 1.0 / 8.0
+#: Coarsest sub-step level allowed (``T_s / 2**MAX_SUBSTEP``): the refinement below
+#: it keeps at least 6 binary levels for locating a switch.
+MAX_SUBSTEP = LEVELS - 6
 
 
 @dataclass(frozen=True)
@@ -119,11 +127,58 @@ def mode_matrices(
     return A, B
 
 
+def mode_generators(structure: PlantStructure, par: PlantParameters) -> np.ndarray:
+    """Augmented generators ``[[A_m, B_m], [0, 0]]`` of every mode.
+
+    Returns
+    -------
+    ndarray, shape ``S + (n_modes, n_a, n_a)``, ``n_a = n_p + n_w + 1``.
+    """
+    S = par.batch_shape()
+    n_p, n_w = len(structure.states), len(structure.inputs)
+    n_a = n_p + n_w + 1
+    Maug = np.zeros(S + (len(structure.modes), n_a, n_a))
+    for m, (contact, sat) in enumerate(structure.modes):
+        A, B = mode_matrices(structure, par, contact, sat)
+        Maug[..., m, :n_p, :n_p] = A
+        Maug[..., m, :n_p, n_p:] = B
+    return Maug
+
+
+def substep_levels(
+    structure: PlantStructure, par: PlantParameters, sample_time: float
+) -> np.ndarray:
+    """Coarsest sub-step level of every mode: ``T_s / 2**j`` at most
+    :data:`SUBSTEP_FRACTION` of the period ``2 pi / |Im lambda|`` of its fastest
+    oscillatory eigenvalue (0 when it has none that fast).
+
+    Returns
+    -------
+    ndarray of int64, shape ``S + (n_modes,)``; may exceed :data:`MAX_SUBSTEP`
+    (the caller refuses such a plant).
+    """
+    n_p = len(structure.states)
+    Maug = mode_generators(structure, par)
+    A = Maug[..., :n_p, :n_p]
+    flat = A.reshape((-1, n_p, n_p))
+    ok = np.all(np.isfinite(flat), axis=(-2, -1))
+    omega = np.zeros(flat.shape[0])
+    if np.any(ok):
+        omega[ok] = np.max(np.abs(np.linalg.eigvals(flat[ok]).imag), axis=-1)
+    omega = omega.reshape(A.shape[:-2])
+    # 2**j >= T_s / (fraction * 2 pi / omega)
+    ratio = sample_time * omega / (2.0 * math.pi * SUBSTEP_FRACTION)
+    with np.errstate(divide="ignore"):
+        j = np.ceil(np.log2(np.maximum(ratio, 1.0)))
+    return j.astype(np.int64)
+
+
 def augmented_transitions(
     structure: PlantStructure,
     par: PlantParameters,
     sample_time: np.ndarray | float,
     levels: int = LEVELS,
+    substeps: np.ndarray | None = None,
 ) -> np.ndarray:
     """Exact ZOH transitions of every mode at every binary refinement level.
 
@@ -134,7 +189,9 @@ def augmented_transitions(
     ``||M T_s / 2**levels||_1 <= 0.1`` (truncation below 1e-17, far below
     rounding; :func:`expm` beyond), and the levels between by squaring the next finer one (the
     scaling-and-squaring identity ``expm(2X) = expm(X)**2``); they only serve to
-    locate mode switches inside a sample.
+    locate mode switches inside a sample. ``substeps`` (``S + (n_modes,)``, from
+    :func:`substep_levels`): the level each mode is stepped at, computed by
+    :func:`expm` like level 0 (the squared levels lose ``2**(levels - j)`` roundings).
 
     Returns
     -------
@@ -144,11 +201,7 @@ def augmented_transitions(
     n_p, n_w = len(structure.states), len(structure.inputs)
     n_a = n_p + n_w + 1
     modes = structure.modes
-    Maug = np.zeros(S + (len(modes), n_a, n_a))
-    for m, (contact, sat) in enumerate(modes):
-        A, B = mode_matrices(structure, par, contact, sat)
-        Maug[..., m, :n_p, :n_p] = A
-        Maug[..., m, :n_p, n_p:] = B
+    Maug = np.broadcast_to(mode_generators(structure, par), S + (len(modes), n_a, n_a))
     T = np.asarray(sample_time, float)[..., None, None, None]
     out = np.empty(S + (len(modes), levels + 1, n_a, n_a))
     X = Maug * (T / 2.0**levels)
@@ -165,7 +218,27 @@ def augmented_transitions(
         E = E @ E
         out[..., j, :, :] = E
     out[..., 0, :, :] = expm(Maug * T)
+    if substeps is not None:
+        put_substep_level(out, substep_transitions(Maug, sample_time, substeps), substeps)
     return out
+
+
+def substep_transitions(
+    Maug: np.ndarray, sample_time: np.ndarray | float, substeps: np.ndarray
+) -> np.ndarray:
+    """``expm(M_m T_s / 2**j_m)`` for every mode (``j_m``: ``substeps``)."""
+    S = np.broadcast_shapes(Maug.shape[:-2], np.shape(substeps))
+    T = np.asarray(sample_time, float)[..., None, None, None]
+    sub = np.broadcast_to(substeps, S)[..., None, None]
+    return expm(np.broadcast_to(Maug, S + Maug.shape[-2:]) * (T / 2.0**sub))
+
+
+def put_substep_level(levels: np.ndarray, Es: np.ndarray, substeps: np.ndarray) -> None:
+    """Write ``Es`` (``S + (n_modes, n, n)``) into ``levels`` at each mode's level."""
+    S = levels.shape[:-3]  # batch + (n_modes,)
+    idx = np.broadcast_to(np.broadcast_to(substeps, S)[..., None, None, None], S + (1,) + levels.shape[-2:])
+    vals = np.broadcast_to(Es, S + levels.shape[-2:])[..., None, :, :]
+    np.put_along_axis(levels, idx, vals, axis=-3)
 
 
 def zoh_discretize(

@@ -64,7 +64,9 @@ from compliant.models.plant import (
     PlantStructure,
     augmented_transitions,
     expm,
-    mode_matrices,
+    mode_generators,
+    put_substep_level,
+    substep_transitions,
 )
 from compliant.simulate import kernel
 
@@ -175,7 +177,11 @@ def _flat_parameters(
 
 
 def coarse_transitions(
-    structure: PlantStructure, par: PlantParameters, sample_time: float, shape: tuple[int, ...]
+    structure: PlantStructure,
+    par: PlantParameters,
+    sample_time: float,
+    shape: tuple[int, ...],
+    substeps: np.ndarray,
 ) -> dict[str, np.ndarray]:
     """What the lanes need of :func:`augmented_transitions`, for a flat batch.
 
@@ -192,11 +198,7 @@ def coarse_transitions(
     n_a = n_p + n_w + 1
     modes = structure.modes
     # The same arithmetic as augmented_transitions.
-    Maug = np.zeros(S + (len(modes), n_a, n_a))
-    for m, (contact, sat) in enumerate(modes):
-        A, Bm = mode_matrices(structure, par, contact, sat)
-        Maug[..., m, :n_p, :n_p] = A
-        Maug[..., m, :n_p, n_p:] = Bm
+    Maug = np.broadcast_to(mode_generators(structure, par), S + (len(modes), n_a, n_a))
     T = np.asarray(sample_time, float)[..., None, None, None]
     X = Maug * (T / 2.0**LEVELS)
     E0 = expm(Maug * T)
@@ -206,13 +208,20 @@ def coarse_transitions(
             np.broadcast_to(a, shape + a.shape[-3:]).reshape((B,) + a.shape[-3:])
         )
 
-    out = {"E0": flat(E0), "X": flat(X)}
+    sub = np.ascontiguousarray(substeps, np.int64)
+    Esub = substep_transitions(flat(Maug), sample_time, sub)
+    out = {"E0": flat(E0), "X": flat(X), "Esub": Esub, "sub": sub}
     idx = np.unique(np.linspace(0, B - 1, min(B, _CHECKED)).astype(np.int64))
-    ref = augmented_transitions(structure, _flat_parameters(par, shape, idx), sample_time)
+    ref = augmented_transitions(
+        structure, _flat_parameters(par, shape, idx), sample_time, substeps=sub[idx]
+    )
     mine = np.empty((len(idx), len(modes), LEVELS + 1, n_a, n_a))
     _all_levels(out["E0"][idx], out["X"][idx], mine)
+    put_substep_level(mine, Esub[idx], sub[idx])
     if not np.array_equal(mine, ref, equal_nan=True):
-        Etr = augmented_transitions(structure, par, sample_time)
+        Etr = augmented_transitions(
+            structure, par, sample_time, substeps=sub.reshape(shape + sub.shape[-1:])
+        )
         out["Etr"] = np.ascontiguousarray(
             np.broadcast_to(Etr, shape + Etr.shape[-4:]).reshape((B,) + Etr.shape[-4:])
         )
@@ -240,6 +249,8 @@ _PARAMS = {
     "EPS": kernel.P_EPS,
     "DR": kernel.P_DR,
     "MEX": kernel.P_MEX,
+    "SUBF": kernel.P_SUBF,
+    "SUBC": kernel.P_SUBC,
 }
 _PC_PARAMS = ("KD", "ALPHA", "T", "EPS", "DR", "MEX")
 _STATS = ("XLO", "XHI", "PK", "A1N", "A1X", "A2N", "A2X", "F1N", "F1X", "F2N", "F2X")
@@ -353,7 +364,7 @@ def plan(
     pc = bool(np.any(P[:, kernel.P_PC] > 0.0))
     co_all, cs_all = arrays["clip_out"], arrays["clip_state"]
     cf = _Coefficients(L)
-    names = ["XE", "KE", "DE", "BIAS", "DIV", "X0"]
+    names = ["XE", "KE", "DE", "BIAS", "DIV", "X0", "T", "SUBF", "SUBC"]
     if servo_sat:
         names += ["KP", "KV", "FS"]
     if np.any(co_all >= 0):
@@ -362,7 +373,7 @@ def plan(
     if fcmd_clip or pc:
         names.append("FCMD")
     if pc:
-        names += list(_PC_PARAMS)
+        names += [n for n in _PC_PARAMS if n not in names]
     params = tuple((n, str(cf.ref(arrays, "par", (_PARAMS[n],), keep_zero=True))) for n in names)
     # The constant 1 of s = [p; w; 1] matters only if some plant row reads it: then
     # E0 or X (hence every refinement level) has a non-zero in its last column.
@@ -623,6 +634,29 @@ def _source(sp: _Spec) -> tuple[str, int]:
                 f"sl2 = (not sh2) & (us2 < -{par['FS']})",
             ]
             change += " | (sh2 != sh) | (sl2 != sl)"
+        # kernel._advance sub-steps a mode faster than the sample, and halves a step
+        # that may hide a switch (kernel._may_switch, on the same numbers).
+        mc = "(1 if con else 0)"
+        if sp.servo_sat:
+            mc = f"({mc} + (2 if sh else (4 if sl else 0)))"
+        end = [f"t{i}" if i in live else ("1.0" if i == n_a - 1 else sv[i]) for i in range(n_a)]
+        start = [sv[i] if i < n_a - 1 else ("one" if sp.affine else "1.0") for i in range(n_a)]
+        o += [
+            "bx = b0 + min(l, nl - 1)",
+            f"mc = {mc}",
+            "a0 = " + " + ".join(["0.0"] + [f"X[bx, mc, 1, {j}] * {start[j]}" for j in range(n_a)]),
+            "a1 = " + " + ".join(["0.0"] + [f"X[bx, mc, 1, {j}] * {end[j]}" for j in range(n_a)]),
+            f"sc = {float(1 << LEVELS)!r}",
+            f"tch = ({par['SUBC']} if con else {par['SUBF']}) > 0.0",
+            f"tch = tch or _contact_touches(x, v, a0, t0, t1, a1, {par['XE']}, {par['KE']}, "
+            f"{par['DE']}, {par['T']}, sc)",
+        ]
+        if sp.servo_sat:
+            o.append(
+                f"tch = tch or _servo_touches(x, v, a0, h0, h1, t0, t1, a1, {par['KP']}, "
+                f"{par['KV']}, {par['FS']}, {par['T']}, sc)"
+            )
+        change += " | tch"
         o.append(f"ev = act & adv & (not odd) & ({change})")
         o.append("keep = ev | (not adv)")
         for i in range(n_a):
@@ -676,8 +710,9 @@ def _source(sp: _Spec) -> tuple[str, int]:
         "import numpy as np",
         "",
         "from compliant.simulate.batch_kernel import (",
-        "    _event_lane, _finish_lane, _fma, _lane_from_block,",
+        "    _event_lane, _finish_lane, _fma, _lane_from_block, _put_sub,",
         ")",
+        "from compliant.simulate.kernel import _contact_touches, _servo_touches",
         "",
         "inf = np.inf",
         f"L = {L}",
@@ -725,7 +760,8 @@ def _source(sp: _Spec) -> tuple[str, int]:
         "",
         "",
         '@nb.njit(cache=True, nogil=True, error_model="numpy")',
-        "def run_blocks(lo, hi, nlanes, CL, U, S0, par, E0, X, Etr, refs, schedule, windows, "
+        "def run_blocks(lo, hi, nlanes, CL, U, S0, par, E0, X, Etr, Esub, sub, refs, schedule, "
+        "windows, "
         "noise, summary, odd_out):",
         "    N = refs.shape[0]",
         "    period = schedule.shape[0]",
@@ -819,11 +855,18 @@ def _source(sp: _Spec) -> tuple[str, int]:
         "                            El = cache[l]",
         "                            if not ready[l]:",
         "                                _lane_from_block(Lv, L, l, El)",
+        "                                _put_sub(El, Esub[b], sub[b])",
         "                                ready[l] = True",
         "                        nsw, bad = _event_lane(",
-        f"                            S, L, l, {n_p}, {n_a}, par[b], El, sv, tmp, levels,",
+        f"                            S, L, l, {n_p}, {n_a}, par[b], El, X[b], sv, tmp, levels,",
         f"                            {sp.servo_sat},",
         "                        )",
+        "                        if nsw < 0:",
+        f"                            _finish_lane(S, L, l, {R_S * L}, {rows},",
+        "                                         par[b], summary[b], -1, k, sw[l], k + 1)",
+        f"                            S[{R_ACT * L} + l] = 0.0",
+        "                            nact -= 1",
+        "                            continue",
         "                        sw[l] += nsw",
         "                        if not bad:",
     ]
@@ -831,7 +874,7 @@ def _source(sp: _Spec) -> tuple[str, int]:
     out += [
         "                            continue",
         f"                    _finish_lane(S, L, l, {R_S * L}, {rows},",
-        "                                 par[b], summary[b], k + 1, k, sw[l])",
+        "                                 par[b], summary[b], k + 1, k, sw[l], -1)",
         f"                    S[{R_ACT * L} + l] = 0.0",
         "                    nact -= 1",
         "            if nact == 0 or not adv:",
@@ -839,7 +882,7 @@ def _source(sp: _Spec) -> tuple[str, int]:
         "        for l in range(nl):",
         f"            if S[{R_ACT * L} + l] != 0.0:",
         f"                _finish_lane(S, L, l, {R_S * L}, {rows},",
-        "                             par[b0 + l], summary[b0 + l], -1, N - 1, sw[l])",
+        "                             par[b0 + l], summary[b0 + l], -1, N - 1, sw[l], -1)",
         "",
     ]
     return "\n".join(out), NS
@@ -877,11 +920,18 @@ def _lane_from_block(Lv, L, l, El):
 
 
 @nb.njit(cache=True)
-def _event_lane(S, L, l, n_p, n_a, par_b, El, sv, tmp, levels, servo_sat):
-    """Redo lane ``l``'s sample with event location; (switches, diverged)."""
+def _put_sub(El, Esub_b, sub_b):
+    """The sub-step level of every mode from ``expm`` (as ``augmented_transitions``)."""
+    for m in range(El.shape[0]):
+        El[m, sub_b[m]] = Esub_b[m]
+
+
+@nb.njit(cache=True)
+def _event_lane(S, L, l, n_p, n_a, par_b, El, Xg, sv, tmp, levels, servo_sat):
+    """Redo lane ``l``'s sample with event location; (switches or -1, diverged)."""
     for i in range(n_a):
         sv[i] = S[i * L + l]
-    nsw = kernel._advance(sv, tmp, El, par_b, n_p, n_a, levels, servo_sat)
+    nsw = kernel._advance(sv, tmp, El, Xg, par_b, n_p, n_a, levels, servo_sat)
     for i in range(n_a):
         S[i * L + l] = sv[i]
     bad = False
@@ -913,11 +963,13 @@ def _finish_lane(
     diverged,
     last,
     nsw,
+    unresolved,
 ):
     """Write lane ``l``'s summary row (the order of :data:`kernel.SUMMARY`)."""
     out[0] = diverged
     out[1] = last
-    if diverged < 0:
+    out[12] = unresolved
+    if diverged < 0 and unresolved < 0:
         x = S[rs + l]
         out[2] = x
         out[3] = 0.0
@@ -1063,6 +1115,8 @@ def run(
             E0,
             X,
             Etr,
+            arrays["Esub"][sl],
+            arrays["sub"][sl],
             arrays["refs"],
             arrays["schedule"],
             windows,
@@ -1091,6 +1145,7 @@ def _levels(arrays: dict[str, np.ndarray], sl: slice) -> np.ndarray:
     E0, X = arrays["E0"][sl], arrays["X"][sl]
     out = np.empty(E0.shape[:2] + (LEVELS + 1,) + E0.shape[2:])
     _all_levels(E0, X, out)
+    put_substep_level(out, arrays["Esub"][sl], arrays["sub"][sl])
     return out
 
 

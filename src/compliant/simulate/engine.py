@@ -19,10 +19,16 @@ from compliant.controllers.base import Controller, architecture
 from compliant.models.batch import ParameterBatch
 from compliant.models.parameters import Architecture, Interface, ParameterError, Scenario
 from compliant.models.plant import (
+    LEVELS,
+    MAX_SUBSTEP,
+    SUBSTEP_FRACTION,
+    PlantParameters,
     PlantStructure,
     augmented_transitions,
+    mode_generators,
     plant_parameters,
     plant_structure,
+    substep_levels,
 )
 from compliant.simulate import batch_kernel, kernel
 from compliant.simulate.results import BatchResult, SimulationResult, summarize
@@ -116,6 +122,7 @@ def prepare(pb: ParameterBatch, arch: Architecture, lanes: bool = False) -> _Pre
     at level 0 only; the lanes compute the refinement levels where they need them).
     """
     sc = pb.scenario
+    pb.check_simulated()
     why = sc.check_architecture(arch)
     if why is not None:
         raise ParameterError(why)
@@ -127,12 +134,15 @@ def prepare(pb: ParameterBatch, arch: Architecture, lanes: bool = False) -> _Pre
     B = int(np.prod(shape)) if shape else 1
     structure = plant_structure(sc)
     par = plant_parameters(pb)
+    sub = _substeps(structure, par, T, shape)
     if lanes:
-        transitions = batch_kernel.coarse_transitions(structure, par, T, shape)
+        transitions = batch_kernel.coarse_transitions(structure, par, T, shape, sub)
     else:
-        Etr = augmented_transitions(structure, par, T)
+        Etr = augmented_transitions(structure, par, T, substeps=sub.reshape(shape + sub.shape[-1:]))
         Etr = np.broadcast_to(Etr, shape + Etr.shape[-4:]).reshape((B,) + Etr.shape[-4:])
-        transitions = {"Etr": np.ascontiguousarray(Etr)}
+        X = mode_generators(structure, par) * (T / 2.0**LEVELS)
+        X = np.broadcast_to(X, shape + X.shape[-3:]).reshape((B,) + X.shape[-3:])
+        transitions = {"Etr": np.ascontiguousarray(Etr), "X": np.ascontiguousarray(X)}
     ctrl = architecture(arch).controller(pb, sampled=True)
     blocks = [ctrl.composed(i) for i in range(len(ctrl.phases))]
     n_s = ctrl.sensing.A.shape[-1]
@@ -196,6 +206,8 @@ def prepare(pb: ParameterBatch, arch: Architecture, lanes: bool = False) -> _Pre
         span = np.max(np.abs(x0[:, None] - refs[None, :, 1]), axis=1)
         P[:, kernel.P_EPS] = 1e-9 * 0.5 * K_d * span**2 + 1e-15
     P[:, kernel.P_T] = T
+    P[:, kernel.P_SUBF] = sub[:, 0]
+    P[:, kernel.P_SUBC] = sub[:, 1]
     n_p = len(structure.states)
     p0 = np.zeros((B, n_p))
     p0[:, 0] = x0
@@ -235,6 +247,34 @@ def prepare(pb: ParameterBatch, arch: Architecture, lanes: bool = False) -> _Pre
         n=n,
         sample_time=T,
     )
+
+
+def _substeps(
+    structure: PlantStructure, par: PlantParameters, T: float, shape: tuple[int, ...]
+) -> np.ndarray:
+    """``(B, n_modes)`` coarsest sub-step levels (one for the free modes, one for the
+    contact modes: ``kernel.P_SUBF``, ``P_SUBC``); refuses a plant too fast for them."""
+    raw = substep_levels(structure, par, T)
+    raw = np.broadcast_to(raw, shape + raw.shape[-1:]).reshape((-1, raw.shape[-1]))
+    worst = np.unravel_index(int(np.argmax(raw)), raw.shape)
+    if raw[worst] > MAX_SUBSTEP:
+        m = int(worst[1])
+        where = "in contact" if structure.modes[m][0] else "in free motion"
+        M = np.asarray(mode_generators(structure, par), float)
+        M = np.broadcast_to(M, shape + M.shape[-3:]).reshape((-1,) + M.shape[-3:])
+        n_p = len(structure.states)
+        lam = np.linalg.eigvals(M[worst[0], m, :n_p, :n_p])
+        f = float(np.max(np.abs(lam.imag))) / (2.0 * math.pi)
+        limit = 2.0**MAX_SUBSTEP * SUBSTEP_FRACTION
+        raise ParameterError(
+            f"control.sample_time = {T:g}: the plant oscillates at {f:.4g} Hz {where} "
+            f"(frequency x sample time {f * T:.4g}), too fast to simulate; allowed: "
+            f"frequency x sample time <= {limit:g} (a shorter sample time, a softer "
+            f"environment or servo, or a heavier robot)"
+        )
+    free = np.max(raw[:, 0::2], axis=1)
+    con = np.max(raw[:, 1::2], axis=1)
+    return np.where(np.arange(raw.shape[1]) % 2 == 0, free[:, None], con[:, None])
 
 
 def _windows(n: int) -> np.ndarray:

@@ -40,7 +40,9 @@ P_XE, P_KE, P_DE, P_KP, P_KV, P_FSERVO, P_VLIM, P_FCMD, P_BIAS, P_DIV, P_X0 = ra
 # Passivity observer and controller: on, K_d, damping limit, T_s, rounding floor,
 # D_r, M_r - M_s (kinetic energy above storage).
 P_PC, P_KD, P_ALPHA, P_T, P_EPS, P_DR, P_MEX = range(11, 18)
-N_PAR = 18
+# Coarsest sub-step level (``T_s / 2**j``) in the free and in the contact modes.
+P_SUBF, P_SUBC = 18, 19
+N_PAR = 20
 
 
 @nb.njit(cache=True, inline="always")
@@ -68,32 +70,216 @@ def _matvec(M, s, out, n):
         out[i] = acc
 
 
+#: More mode switches than this inside one sample stop the run: switching that
+#: fast (chattering) is not located, and a step across a switch is never accepted.
+MAX_SWITCHES = 1000
+
+
+@nb.njit(cache=True, inline="always")
+def _touches(g0, g1, d0, d1):
+    """Whether a guard equal in sign at both ends of a sub-step may reach zero inside.
+
+    ``g0, g1``: the guard at the ends; ``d0, d1``: its derivatives there, per unit
+    of the sub-step. Only a guard whose magnitude decreases at the start and grows
+    at the end has an extremum towards zero inside; the two end tangents bound a
+    convex (towards zero) arc from below, and the sub-steps are short enough
+    (:data:`~compliant.models.plant.SUBSTEP_FRACTION` of the fastest oscillation)
+    for the arc near its extremum to be convex. A tangent bound at or past zero
+    asks for a finer sub-step.
+    """
+    if g0 > 0.0 and g1 > 0.0:
+        a, b, p, q = g0, g1, d0, d1
+    elif g0 < 0.0 and g1 < 0.0:
+        a, b, p, q = -g0, -g1, -d0, -d1
+    else:
+        return False
+    if not (p < 0.0 and q > 0.0):
+        return False
+    tau = (b - q - a) / (p - q)
+    if tau < 0.0:
+        tau = 0.0
+    elif tau > 1.0:
+        tau = 1.0
+    return a + p * tau <= 0.0
+
+
+@nb.njit(cache=True, inline="always")
+def _contact_touches(x0, v0, a0, x1, v1, a1, xe, ke, de, h, sc):
+    """:func:`_touches` for the penetration and the contact force of a sub-step.
+
+    ``a0, a1``: acceleration times ``T_s / 2**levels`` (rows of the generator ``X``);
+    ``h``: the sub-step (s); ``sc``: ``2**(levels - j)``.
+    """
+    p0 = x0 - xe
+    p1 = x1 - xe
+    hv0 = v0 * h
+    hv1 = v1 * h
+    if _touches(p0, p1, hv0, hv1):
+        return True
+    if p0 > 0.0 and p1 > 0.0:
+        return _touches(
+            ke * p0 + de * v0, ke * p1 + de * v1, ke * hv0 + de * (a0 * sc), ke * hv1 + de * (a1 * sc)
+        )
+    return False
+
+
+@nb.njit(cache=True, inline="always")
+def _servo_touches(x0, v0, a0, c0, w0, x1, v1, a1, kp, kv, fs, h, sc):
+    """:func:`_touches` for the servo force ``Kp (x_c - x) + Kv (v_c - v)`` at ``+-fs``."""
+    us0 = kp * (c0 - x0) + kv * (w0 - v0)
+    us1 = kp * (c0 - x1) + kv * (w0 - v1)
+    du0 = -(kp * (v0 * h) + kv * (a0 * sc))
+    du1 = -(kp * (v1 * h) + kv * (a1 * sc))
+    return _touches(fs - us0, fs - us1, -du0, -du1) or _touches(fs + us0, fs + us1, du0, du1)
+
+
+@nb.njit(cache=True, inline="always")
+def _accel(Xm, s, n):
+    """Row 1 of ``X_m s``: the acceleration times ``T_s / 2**levels``."""
+    acc = 0.0
+    for j in range(n):
+        acc += Xm[1, j] * s[j]
+    return acc
+
+
+@nb.njit(cache=True, inline="always")
+def _may_switch(s, tmp, a0, a1, par, n_p, h, sc, servo_sat):
+    """Whether a sub-step that ends in the mode it started in may hide a switch."""
+    if _contact_touches(
+        s[0], s[1], a0, tmp[0], tmp[1], a1, par[P_XE], par[P_KE], par[P_DE], h, sc
+    ):
+        return True
+    if servo_sat:
+        return _servo_touches(
+            s[0],
+            s[1],
+            a0,
+            s[n_p],
+            s[n_p + 1],
+            tmp[0],
+            tmp[1],
+            a1,
+            par[P_KP],
+            par[P_KV],
+            par[P_FSERVO],
+            h,
+            sc,
+        )
+    return False
+
+
 @nb.njit(cache=True)
-def _advance(s, tmp, Etr, par, n_p, n_a, levels, servo_sat):
-    """Advance ``s`` over one sample, locating mode switches; returns switch count."""
+def _expm_times(X, theta, s, out, n):
+    """``out = expm(theta X) s`` (Taylor series to order 10 after scaling, then squaring)."""
+    norm = 0.0
+    for j in range(n):
+        col = 0.0
+        for i in range(n):
+            col += abs(X[i, j])
+        norm = max(norm, col)
+    norm *= theta
+    sq = 0
+    while norm > 0.1:
+        norm *= 0.5
+        sq += 1
+    A = X * (theta / 2.0**sq)
+    E = np.eye(n)
+    term = np.eye(n)
+    for k in range(1, 11):
+        term = (term @ A) / k
+        E += term
+    for _ in range(sq):
+        E = E @ E
+    _matvec(E, s, out, n)
+
+
+@nb.njit(cache=True, inline="always")
+def _switch_guard(s, par, n_p, m, m2):
+    """The guard whose sign change turns mode ``m`` into ``m2`` (see :func:`_mode`)."""
+    if m % 2 != m2 % 2:
+        pen = s[0] - par[P_XE]
+        return min(pen, par[P_KE] * pen + par[P_DE] * s[1])
+    us = par[P_KP] * (s[n_p] - s[0]) + par[P_KV] * (s[n_p + 1] - s[1])
+    if m // 2 == 1 or m2 // 2 == 1:
+        return us - par[P_FSERVO]
+    return us + par[P_FSERVO]
+
+
+@nb.njit(cache=True)
+def _split_step(s, tmp, Xg, par, n_p, n_a, m, m2):
+    """The finest sub-step across a switch from ``m`` to ``m2``, split at the switch.
+
+    ``s`` holds the start, ``tmp`` the end computed in mode ``m``; the switch is put
+    where the guard interpolates linearly to zero (an error of second order in the
+    finest sub-step), mode ``m`` before it and ``m2`` after. Returns the mode at the end.
+    """
+    g0 = _switch_guard(s, par, n_p, m, m2)
+    g1 = _switch_guard(tmp, par, n_p, m, m2)
+    theta = 1.0
+    if g0 != g1:
+        theta = min(1.0, max(0.0, g0 / (g0 - g1)))
+    mid = np.empty(n_a)
+    if theta > 0.0:
+        _expm_times(Xg[m], theta, s, mid, n_a)
+    else:
+        mid[:] = s
+    if theta < 1.0:
+        _expm_times(Xg[m2], 1.0 - theta, mid, tmp, n_a)
+    else:
+        tmp[:] = mid
+    return m2
+
+
+@nb.njit(cache=True)
+def _advance(s, tmp, Etr, Xg, par, n_p, n_a, levels, servo_sat):
+    """Advance ``s`` over one sample, locating every mode switch.
+
+    Sub-steps start at the current mode's level (``P_SUBF`` free, ``P_SUBC`` in
+    contact: a fraction of its fastest period); a sub-step that ends in another
+    mode, or may have left and re-entered it (:func:`_may_switch`), is halved,
+    down to ``T_s / 2**levels``, where the switch is taken. Returns the number of
+    switches, or -1 when more than :data:`MAX_SWITCHES` happened in the sample.
+    """
     total = 1 << levels
     done = 0
     m = _mode(s, par, n_p, servo_sat)
     switches = 0
-    guard = 0
+    T = par[P_T]
+    base = int(par[P_SUBC]) if m % 2 == 1 else int(par[P_SUBF])
+    j = base
+    a0 = _accel(Xg[m], s, n_a)
     while done < total:
         rem = total - done
-        j = 0
         while (1 << (levels - j)) > rem:
             j += 1
-        while True:
-            _matvec(Etr[m, j], s, tmp, n_a)
-            m2 = _mode(tmp, par, n_p, servo_sat)
-            guard += 1
-            if m2 == m or j == levels or guard > 16 * levels:
-                for i in range(n_a):
-                    s[i] = tmp[i]
-                done += 1 << (levels - j)
-                if m2 != m:
-                    switches += 1
-                    m = m2
-                break
+        _matvec(Etr[m, j], s, tmp, n_a)
+        m2 = _mode(tmp, par, n_p, servo_sat)
+        a1 = _accel(Xg[m], tmp, n_a)
+        if j < levels and (
+            m2 != m
+            or _may_switch(s, tmp, a0, a1, par, n_p, T / (1 << j), float(1 << (levels - j)), servo_sat)
+        ):
             j += 1
+            continue
+        if m2 != m:
+            # Located to T_s / 2**levels: split the finest sub-step at the switch.
+            _split_step(s, tmp, Xg, par, n_p, n_a, m, m2)
+            m2 = _mode(tmp, par, n_p, servo_sat)
+        for i in range(n_a):
+            s[i] = tmp[i]
+        done += 1 << (levels - j)
+        if m2 != m:
+            switches += 1
+            if switches > MAX_SWITCHES:
+                return -1
+            m = m2
+            base = int(par[P_SUBC]) if m % 2 == 1 else int(par[P_SUBF])
+            j = base
+            a0 = _accel(Xg[m], s, n_a)
+        else:
+            a0 = a1
+            if j > base:
+                j -= 1
     return switches
 
 
@@ -124,6 +310,7 @@ def _f_ext(s, par):
 def _run_one(
     b,
     Etr,
+    Xg,
     par,
     Ac,
     Bc,
@@ -175,6 +362,7 @@ def _run_one(
     has_noise = noise.shape[1] > 0
     peak = 0.0
     diverged = -1
+    unresolved = -1
     w1lo, w1hi, w2lo, w2hi = windows[0], windows[1], windows[2], windows[3]
     amin1 = np.inf
     amax1 = -np.inf
@@ -317,7 +505,11 @@ def _run_one(
         last = k
         if k == N - 1:
             break
-        switches += _advance(s, tmp, Etr[b], par, n_p, n_a, levels, servo_sat)
+        nsw = _advance(s, tmp, Etr[b], Xg[b], par, n_p, n_a, levels, servo_sat)
+        if nsw < 0:
+            unresolved = k + 1
+            break
+        switches += nsw
         bad = False
         for i in range(n_p):
             if not np.isfinite(s[i]):
@@ -327,8 +519,9 @@ def _run_one(
             break
     summary[b, 0] = diverged
     summary[b, 1] = last
-    summary[b, 2] = s[0] if diverged < 0 else np.nan
-    summary[b, 3] = _f_ext(s, par) if diverged < 0 else np.nan
+    ok = diverged < 0 and unresolved < 0
+    summary[b, 2] = s[0] if ok else np.nan
+    summary[b, 3] = _f_ext(s, par) if ok else np.nan
     summary[b, 4] = peak
     summary[b, 5] = amax1 - amin1
     summary[b, 6] = amax2 - amin2
@@ -337,6 +530,7 @@ def _run_one(
     summary[b, 9] = switches
     summary[b, 10] = xlo
     summary[b, 11] = xhi
+    summary[b, 12] = unresolved
 
 
 #: Columns of the per-variant summary.
@@ -353,12 +547,14 @@ SUMMARY = (
     "switches",
     "x_min",
     "x_max",
+    "unresolved_step",
 )
 
 
 @nb.njit(cache=True, parallel=True)
 def run_batch(
     Etr,
+    Xg,
     par,
     Ac,
     Bc,
@@ -390,6 +586,7 @@ def run_batch(
         _run_one(
             b,
             Etr,
+            Xg,
             par[b],
             Ac,
             Bc,
@@ -421,6 +618,7 @@ def run_batch(
 @nb.njit(cache=True)
 def run_serial(
     Etr,
+    Xg,
     par,
     Ac,
     Bc,
@@ -452,6 +650,7 @@ def run_serial(
         _run_one(
             b,
             Etr,
+            Xg,
             par[b],
             Ac,
             Bc,
@@ -491,6 +690,7 @@ def run_prepared(Etr, arrays, ints, sl, noise, record, traj, summary, windows):
     run = dispatch("run_serial", run_serial) if n < 8 else run_batch
     run(
         Etr,
+        a["X"][sl],
         a["par"][sl],
         a["Ac"][sl],
         a["Bc"][sl],

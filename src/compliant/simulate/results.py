@@ -2,13 +2,16 @@
 
 Every force is ``f_ext``, the force on the robot (negative while it presses).
 
-``stable`` is true only if the run did not diverge and, over its last fifth
-(two halves compared), neither grows nor keeps oscillating without decay:
-the peak-to-peak range of ``x`` (and of ``f_ext``) in the second half must be
-below 99 % of the first half's, unless it is negligible (below 1e-6 of the
-run's whole range, plus 1e-12). With sensor noise the response is a
-stationary random process, so only growth (second-half range above 150 % of
-the first's) counts.
+``stable`` is true only if the run did not diverge (nor stop at switching
+it could not locate) and, over its last fifth (two halves compared), neither
+grows nor keeps oscillating without decay: the peak-to-peak range of ``x``
+(and of ``f_ext``) in the second half must be below 99 % of the first half's,
+unless it is negligible (below 1e-6 of the run's whole range of ``x``, and of
+its peak ``|f_ext|``, plus 1e-12). With sensor noise (``noise_std > 0``) the
+response is a stationary random process, so only growth (second-half range
+above 150 % of the first's) counts. The verdict is a function of each run's
+own summary and its own noise level only (:func:`verdict`): a variant of a
+batch gets exactly the verdict of its single run.
 """
 
 from __future__ import annotations
@@ -68,20 +71,28 @@ class SimulationResult:
         }
 
 
-def _not_decaying(r1: np.ndarray, r2: np.ndarray, scale: np.ndarray, noisy: bool) -> np.ndarray:
-    tol = 1e-6 * scale + 1e-12
-    return (r2 > tol) & (r2 > (1.5 if noisy else 0.99) * r1)
-
-
-def verdict(
-    summary: np.ndarray, scale_x: np.ndarray | float, scale_f: np.ndarray | float, noisy: bool
+def _not_decaying(
+    r1: np.ndarray, r2: np.ndarray, scale: np.ndarray, noisy: np.ndarray
 ) -> np.ndarray:
+    tol = 1e-6 * scale + 1e-12
+    return (r2 > tol) & (r2 > np.where(noisy, 1.5, 0.99) * r1)
+
+
+def verdict(summary: np.ndarray, noisy: np.ndarray | bool) -> np.ndarray:
     """The ``stable`` flags from kernel summary rows ``(..., len(SUMMARY))`` (see module
-    docstring); one row gives a 0-d array."""
+    docstring); ``noisy``: whether each row's run had sensor noise. One row gives a
+    0-d array."""
     col = {name: summary[..., i] for i, name in enumerate(kernel.SUMMARY)}
-    return (col["diverged_step"] < 0) & ~(
-        _not_decaying(col["x_range_1"], col["x_range_2"], np.asarray(scale_x), noisy)
-        | _not_decaying(col["f_range_1"], col["f_range_2"], np.asarray(scale_f), noisy)
+    scale_x = col["x_max"] - col["x_min"]
+    scale_f = col["peak_force"]
+    noisy = np.asarray(noisy, bool)
+    return (
+        (col["diverged_step"] < 0)
+        & (col["unresolved_step"] < 0)
+        & ~(
+            _not_decaying(col["x_range_1"], col["x_range_2"], scale_x, noisy)
+            | _not_decaying(col["f_range_1"], col["f_range_2"], scale_f, noisy)
+        )
     )
 
 
@@ -97,13 +108,20 @@ def summarize(
     last = int(s["last_step"]) + 1
     cols = {c: traj[:last, i].copy() for i, c in enumerate(kernel.COLUMNS + kernel.EXTRA)}
     diverged = s["diverged_step"] >= 0
-    x, f = cols["x"], cols["f_ext"]
-    noisy = scenario.force_sensor.noise_std > 0
-    stable = bool(verdict(summary, float(np.ptp(x)), float(np.ptp(f)) if len(f) else 0.0, noisy))
+    unresolved = s["unresolved_step"] >= 0
+    x = cols["x"]
+    stable = bool(verdict(summary, scenario.force_sensor.noise_std > 0))
     overshoot = settling = None
     final_x = final_f = None
     reason = None
-    if diverged:
+    if unresolved:
+        t_div = float(s["unresolved_step"] * sample_time)
+        reason = (
+            f"more than {kernel.MAX_SWITCHES} contact or saturation switches within the "
+            f"sample before t = {t_div:.4g} s: switching that fast cannot be located, "
+            f"so the run stops there"
+        )
+    elif diverged:
         t_div = float(s["diverged_step"] * sample_time)
         reason = (
             f"position left the divergence limit "
@@ -158,11 +176,12 @@ class BatchResult:
         pb: ParameterBatch, arch: Architecture, summary: np.ndarray, sample_time: float, n: int
     ) -> BatchResult:
         shape = pb.shape
-        noisy = bool(np.any(np.asarray(pb.get("force_sensor.noise_std")) > 0))
-        scale_x = summary[:, 11] - summary[:, 10]
-        scale_f = summary[:, 4]
-        stable = verdict(summary, scale_x, scale_f, noisy)
-        div = np.where(summary[:, 0] >= 0, summary[:, 0] * sample_time, np.nan)
+        B = summary.shape[0]
+        std = np.broadcast_to(np.asarray(pb.get("force_sensor.noise_std"), float), shape)
+        stable = verdict(summary, std.reshape(B) > 0)
+        col = {name: summary[:, i] for i, name in enumerate(kernel.SUMMARY)}
+        stop = np.where(col["diverged_step"] >= 0, col["diverged_step"], col["unresolved_step"])
+        div = np.where(stop >= 0, stop * sample_time, np.nan)
 
         def r(a: np.ndarray) -> np.ndarray:
             return a.reshape(shape) if shape else a.reshape(())
