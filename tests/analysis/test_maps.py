@@ -95,7 +95,8 @@ BAD_AXES = [
     ("environment.stiffness=1:2:1", r"count = 1: must be 2\.\.100000"),
     ("environment.stiffness=0:2:5:log", r"a log axis needs start > 0 and stop > 0"),
     ("environment.stiffness=1:2:5:lg", r"the 4th field must be 'log'"),
-    ("environment.stiffness=2:2:5", r"start and stop must differ"),
+    ("environment.stiffness=2:2:5", r"start must be below stop"),
+    ("environment.stiffness=1e4:1e2:5", r"start must be below stop \(got 10000 >= 100\)"),
     ("environment.stiffness=-1:2:5", r"environment.stiffness = -1.0: must be >= 0"),
     ("target.mass=0:2:5", r"target.mass = 0.0: must be >= 1e-06"),
     (

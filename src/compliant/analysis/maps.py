@@ -267,8 +267,10 @@ def parse_axis(text: str, scenario: Scenario, what: str = "axis") -> Axis:
         raise _axis_error(what, text, "start and stop must be finite")
     if count < 2 or count > MAX_COUNT:
         raise _axis_error(what, text, f"count = {count}: must be 2..{MAX_COUNT}")
-    if start == stop:
-        raise _axis_error(what, text, "start and stop must differ")
+    if start >= stop:
+        raise _axis_error(
+            what, text, f"start must be below stop (got {start:g} >= {stop:g}); write low:high"
+        )
     if log and (start <= 0 or stop <= 0):
         raise _axis_error(what, text, "a log axis needs start > 0 and stop > 0")
     values = np.geomspace(start, stop, count) if log else np.linspace(start, stop, count)

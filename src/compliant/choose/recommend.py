@@ -80,12 +80,20 @@ def _fidelity(ev: Evaluation, requested: Scenario) -> float:
 def _margin_text(ev: Evaluation | None) -> str:
     if ev is None:
         return "-"
+    if ev.checked_range[1] == 0.0:
+        return "none expected (environment.stiffness_range = [0, 0])"
     lim = "at least " if ev.stiffness_margin >= ROBUSTNESS_CAP else ""
     return f"{lim}{ev.stiffness_margin:.3g}x the stiffest expected"
 
 
 def _range_sentence(name: str, ev: Evaluation) -> str:
     lo, hi = ev.checked_range
+    if hi == 0.0 and ev.stable_over_range:
+        return (
+            f"{name} is stable without contact stiffness (environment.stiffness_range = "
+            f"[0, 0] N/m: no stiffer surface to check), spectral radius "
+            f"{ev.worst_spectral_radius:.5f} per sample"
+        )
     if ev.stable_over_range:
         return (
             f"{name} is stable for every environment stiffness from {lo:.3g} to {hi:.3g} "

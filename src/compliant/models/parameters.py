@@ -302,6 +302,11 @@ class Target:
         _check("target", "damping_ratio", damping_ratio, lo=0.0)
         _check("target", "mass", mass, lo=MIN_M, hi=MAX_M)
         _check("target", "stiffness", stiffness, lo=0.0, hi=MAX_K)
+        if stiffness == 0.0:
+            raise ParameterError(
+                f"target.damping_ratio = {damping_ratio!r}: needs target.stiffness > 0 "
+                f"(D_d = 2 zeta sqrt(M_d K_d) is 0 at K_d = 0); give target.damping instead"
+            )
         damping = 2.0 * damping_ratio * math.sqrt(mass * stiffness)
         if not damping <= MAX_D:
             raise ParameterError(
