@@ -322,3 +322,22 @@ def test_interrupt_leaves_nothing_behind(tmp_path, monkeypatch):
     )
     assert code == 130 and "interrupted" in err
     assert not (tmp_path / "o").exists()
+
+
+def test_simulated_sweep_over_tiny_noise_keeps_the_noise_free_verdict(tmp_path):
+    # The stiff admittance without its passivity controller bounces in a limit cycle:
+    # `simulate` says not stable. A simulated sweep over noise_std = 0..1e-9 must say
+    # the same at its noise-free point (noise elsewhere in the batch changes nothing).
+    f = edited(
+        tmp_path,
+        "stiff_admittance_pc.toml",
+        {"control.passivity_controller": False, "simulation.duration": 2.0},
+    )
+    single = run_json("simulate", str(f), "--architecture", "admittance")
+    out = run_json(
+        "sweep", str(f), "--architecture", "admittance", "--simulate",
+        "--x", "force_sensor.noise_std=0:1e-9:3",
+    )  # fmt: skip
+    assert single["admittance"]["stable"] is False
+    assert out["x"]["values"][0] == 0.0
+    assert out["stable"][0] is False

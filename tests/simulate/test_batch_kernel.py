@@ -103,6 +103,15 @@ def stiff_contact(n: int, rng: np.random.Generator, mass: float | None) -> dict[
     }
 
 
+def bouncing(n: int, rng: np.random.Generator, mass: float | None) -> dict[str, np.ndarray]:
+    """Surfaces whose contact oscillates far above the sample rate (sub-stepped)."""
+    return {
+        "environment.stiffness": 10 ** rng.uniform(5, 9, n),
+        "environment.damping": rng.uniform(0, 40, n),
+        "environment.position": rng.uniform(0.0, 0.02, n),
+    }
+
+
 Overrides = Callable[[int, np.random.Generator, float | None], dict[str, np.ndarray]]
 
 # name: (example, architecture, scenario changes, random overrides); each case is a
@@ -190,6 +199,18 @@ CASES: dict[str, tuple[str, str, dict[str, object], Overrides]] = {
         # robot.mass fixed: the hybrid's phases do not batch over it yet.
         lambda n, rng, mass: environment(n, rng, None),
     ),
+    "impedance-bouncing-substeps": (
+        "lesson.toml",
+        "impedance",
+        {"robot.mass": 0.5, "control.sample_time": 4e-3},
+        bouncing,
+    ),
+    "admittance-position-saturation-substeps": (
+        "lesson.toml",
+        "admittance",
+        {"robot.interface": "position", "robot.force_limit": 25.0, "robot.mass": 0.5},
+        bouncing,
+    ),
     "passivity-admittance": (
         "stiff_admittance_pc.toml",
         "admittance",
@@ -220,6 +241,15 @@ def test_lanes_equal_reference(name):
     ref = reference(pb, arch)
     assert_same(ref, lanes(pb, arch))
     assert ref[:, 9].sum() > 0  # contact switches located inside samples
+
+
+@pytest.mark.parametrize(
+    "name", ["impedance-bouncing-substeps", "admittance-position-saturation-substeps"]
+)
+def test_substepped_cases_exercise_the_substeps(name):
+    pb, arch = case_batch(name)
+    P = engine.prepare(pb, Architecture(arch)).arrays["par"]
+    assert (P[:, kernel.P_SUBC] > 0).mean() > 0.5
 
 
 def test_some_variants_diverge_and_stop_at_the_same_step():
@@ -292,13 +322,15 @@ def test_levels_equal_augmented_transitions(name):
     rng = np.random.default_rng(1)
     pb = ParameterBatch(sc, environment(300, rng, sc.robot.mass))
     structure, par = plant.plant_structure(sc), plant.plant_parameters(pb)
-    coarse = batch_kernel.coarse_transitions(structure, par, 1e-3, pb.shape)
-    ref = plant.augmented_transitions(structure, par, 1e-3)
+    sub = engine._substeps(structure, par, 1e-3, pb.shape)
+    coarse = batch_kernel.coarse_transitions(structure, par, 1e-3, pb.shape, sub)
+    ref = plant.augmented_transitions(structure, par, 1e-3, substeps=sub)
     if "Etr" in coarse:
         np.testing.assert_array_equal(coarse["Etr"], ref)
         pytest.skip("this BLAS rounds differently: the full levels are used")
     out = np.empty_like(ref)
     batch_kernel._all_levels(coarse["E0"], coarse["X"], out)
+    plant.put_substep_level(out, coarse["Esub"], coarse["sub"])
     np.testing.assert_array_equal(out, ref)
 
 

@@ -205,6 +205,35 @@ def test_velocity_limit_clips_virtual_velocity(lesson):
     assert r.final_position == pytest.approx(0.05, rel=1e-4)
 
 
+@pytest.mark.parametrize("interface", ["torque", "position"])
+@pytest.mark.parametrize("method", ["exact", "tustin", "euler", "semi-implicit-euler"])
+def test_velocity_limit_limits_the_commanded_motion(lesson, interface, method):
+    # Unlimited, this admittance commands x_c at up to 0.065 m/s; with a 0.04 m/s limit
+    # neither v_c nor the commanded position's motion per sample may exceed it.
+    limit = 0.04
+    sc = vary(
+        lesson,
+        robot__velocity_limit=limit,
+        robot__interface=interface,
+        environment__position=1.0,
+        control__admittance_discretization=method,
+        target__mass=5.0,
+        simulation__duration=2.0,
+    )
+    free = simulate(vary(sc, robot__velocity_limit=None), "admittance")
+    T = sc.control.sample_time
+    assert np.max(np.abs(np.diff(free.x_c))) / T > 1.5 * limit  # the limit is active
+    r = simulate(sc, "admittance")
+    speed = np.abs(np.diff(r.x_c)) / T
+    assert np.max(speed) <= limit * (1 + 1e-9)
+    assert np.max(speed) == pytest.approx(limit, rel=1e-6)
+    assert np.max(np.abs(r.v_c)) <= limit
+    # x_c starts at rest at x(0): after k samples it is at most k T limit away.
+    k = np.arange(len(r.x_c))
+    assert np.all(np.abs(r.x_c - r.x_c[0]) <= k * T * limit * (1 + 1e-9) + 1e-15)
+    assert r.final_position == pytest.approx(0.05, rel=1e-3)
+
+
 def test_overshoot_and_settling_match_the_continuous_second_order_response(lesson):
     # Free space, PD impedance: M_r x'' + (D_r + D_d) x' + K_d x = K_d x_d. At 10 kHz the
     # sampled loop is close to continuous; the reference is SciPy's step response.

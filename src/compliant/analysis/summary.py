@@ -66,12 +66,52 @@ __all__ = [
     "analyze",
 ]
 
-#: Relative margin for the stability verdicts: ``Re s < -STABILITY_RTOL max(1, |s|)``
+#: Relative margin for the stability verdicts: every pole ``Re s < -STABILITY_RTOL max(1, |s|)``
+#: (each pole against its own magnitude, computed accurately by :func:`continuous_poles`)
 #: and ``rho < 1 - STABILITY_RTOL`` (a pole on the boundary is not asymptotically stable).
 STABILITY_RTOL = 1e-12
 
 #: Points of the environment-range grid (stiffness x damping).
 RANGE_POINTS = (41, 5)
+
+
+def continuous_poles(A: np.ndarray) -> np.ndarray:
+    """Eigenvalues of stacked continuous loop matrices ``(..., n, n)``, small ones accurate.
+
+    ``eig(A)`` gets each eigenvalue to ``~eps ||A||`` absolute: where the poles span
+    many decades (a stiff contact or heavy damping on a light robot: 1e15 apart at
+    the documented bounds) the slow ones drown in that error and even change sign.
+    The slow poles are therefore taken from ``1 / eig(A^-1)`` (accurate to ``~eps``
+    relative to the slow scale), the fast ones from ``eig(A)``, split at the
+    geometric middle ``sqrt(||A|| / ||A^-1||)``. A singular ``A`` (a pole at 0,
+    a free mass) keeps ``eig(A)``.
+    """
+    A = np.asarray(A, float)
+    lam = np.linalg.eigvals(A)
+    n = A.shape[-1]
+    if n == 0:
+        return lam
+    flat_A = A.reshape((-1, n, n))
+    flat = lam.reshape((-1, n)).copy()
+    for i, Ai in enumerate(flat_A):
+        if not np.all(np.isfinite(Ai)):
+            continue
+        try:
+            with np.errstate(all="ignore"):
+                inv = np.linalg.inv(Ai)
+                if not np.all(np.isfinite(inv)) or np.linalg.cond(Ai, 1) > 1e300:
+                    continue
+                mu = np.linalg.eigvals(inv)
+        except np.linalg.LinAlgError:
+            continue
+        if np.any(mu == 0):
+            continue
+        slow = 1.0 / mu
+        tau = np.sqrt(np.linalg.norm(Ai, 1) / np.linalg.norm(inv, 1))
+        fast = flat[i][np.abs(flat[i]) >= tau]
+        slow = slow[np.argsort(np.abs(slow))][: n - len(fast)]
+        flat[i] = np.concatenate([fast, slow])
+    return flat.reshape(lam.shape)
 
 
 def _pairs(values: np.ndarray) -> list[list[float]]:
@@ -220,13 +260,14 @@ def range_stability(pb: ParameterBatch, arch: Architecture, sampled: bool) -> Ra
         sc, {**pb.overrides, "environment.stiffness": K, "environment.damping": Dm}
     )
     cl = closed_loop(grid, arch, sampled=sampled)
-    eig = np.linalg.eigvals(cl.A)
     if sampled:
+        eig = np.linalg.eigvals(cl.A)
         worst = np.abs(eig).max(axis=-1) ** (1.0 / cl.period)
         ok = worst < 1.0 - STABILITY_RTOL
     else:
+        eig = continuous_poles(cl.A)
         worst = eig.real.max(axis=-1)
-        ok = worst < -STABILITY_RTOL * np.maximum(1.0, np.abs(eig).max(axis=-1))
+        ok = np.all(eig.real < -STABILITY_RTOL * np.maximum(1.0, np.abs(eig)), axis=-1)
     i = np.unravel_index(int(np.argmax(worst)), worst.shape)
     k_range, d_range = _ranges(sc)
     return RangeStability(
@@ -447,13 +488,13 @@ class ArchitectureAnalysis:
 
 def _continuous(pb: ParameterBatch, arch: Architecture) -> ContinuousAnalysis:
     cl = closed_loop(pb, arch, sampled=False)
-    s = np.linalg.eigvals(cl.A)
+    s = continuous_poles(cl.A)
     s = s[np.lexsort((-s.imag, -s.real))]
     top = float(s.real.max())
     return ContinuousAnalysis(
         system=cl.statespace(),
         poles=s,
-        stable=bool(top < -STABILITY_RTOL * max(1.0, float(np.abs(s).max()))),
+        stable=bool(np.all(s.real < -STABILITY_RTOL * np.maximum(1.0, np.abs(s)))),
         max_real_part=top,
         dominant=dominant_mode(s),
         passivity=continuous_passivity(pb, arch),

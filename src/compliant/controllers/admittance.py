@@ -210,4 +210,12 @@ class Admittance(ControlArchitecture):
         self, pb: ParameterBatch, sample_time: np.ndarray | float | None
     ) -> tuple[tuple[Phase, ...], tuple[int, ...]]:
         law = admittance_law(pb, sample_time)
-        return (Phase(law, servo_map(pb, law.batch_shape), clip_output=1, clip_state=1),), (0,)
+        phase = Phase(
+            law,
+            servo_map(pb, law.batch_shape),
+            clip_output=1,
+            clip_state=1,
+            clip_position_output=0,
+            clip_position_state=0,
+        )
+        return (phase,), (0,)

@@ -6,9 +6,11 @@ fixed schedule). Each phase is a linear law ``q[k+1] = A q[k] + B m[k]``,
 ``y[k] = C q[k] + D m[k]`` on the measurements ``m`` (see
 :data:`~compliant.controllers.blocks.MEASUREMENTS`), a static output map
 ``w = E y`` to the hardware command, and two named nonlinear blocks the
-simulator applies and the linear analysis omits: the virtual-velocity limit
-(clip of one law output, written back into the state it came from) and the
-command force limit (torque hardware). Delay is timing, not law: the command
+simulator applies and the linear analysis omits: the velocity limit of the
+commanded motion (the virtual velocity ``v_c`` clipped to the limit and the
+virtual position ``x_c`` moved by at most limit x ``T_s`` per sample, both
+written back into the states they came from) and the command force limit
+(torque hardware). Delay is timing, not law: the command
 computed at sample ``k`` acts over ``[t_{k+d}, t_{k+d+1})``.
 """
 
@@ -40,12 +42,20 @@ class Phase:
         clips; the law's state ``clip_state`` equals that output after the update.
     clip_state : int or None
         Index of ``v_c`` in the law's state.
+    clip_position_output : int or None
+        Index in ``y`` of the virtual position ``x_c``: the velocity limit keeps it
+        within limit x ``T_s`` of its previous value, the state
+        ``clip_position_state``, which equals it after the update.
+    clip_position_state : int or None
+        Index of ``x_c`` in the law's state.
     """
 
     law: LinearBlock
     output_map: np.ndarray
     clip_output: int | None = None
     clip_state: int | None = None
+    clip_position_output: int | None = None
+    clip_position_state: int | None = None
 
 
 @dataclass(frozen=True)

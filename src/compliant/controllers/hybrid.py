@@ -135,5 +135,12 @@ class Hybrid(ControlArchitecture):
         sched = schedule(ctl.hybrid_period, ctl.hybrid_admittance_samples)
         return (
             Phase(imp_phase, E_imp),
-            Phase(adm_phase, E_adm, clip_output=1, clip_state=1),
+            Phase(
+                adm_phase,
+                E_adm,
+                clip_output=1,
+                clip_state=1,
+                clip_position_output=0,
+                clip_position_state=0,
+            ),
         ), sched

@@ -162,10 +162,10 @@ def substep_levels(
     A = Maug[..., :n_p, :n_p]
     flat = A.reshape((-1, n_p, n_p))
     ok = np.all(np.isfinite(flat), axis=(-2, -1))
-    omega = np.zeros(flat.shape[0])
+    w = np.zeros(flat.shape[0])
     if np.any(ok):
-        omega[ok] = np.max(np.abs(np.linalg.eigvals(flat[ok]).imag), axis=-1)
-    omega = omega.reshape(A.shape[:-2])
+        w[ok] = np.max(np.abs(np.linalg.eigvals(flat[ok]).imag), axis=-1)
+    omega = w.reshape(A.shape[:-2])
     # 2**j >= T_s / (fraction * 2 pi / omega)
     ratio = sample_time * omega / (2.0 * math.pi * SUBSTEP_FRACTION)
     with np.errstate(divide="ignore"):
@@ -236,7 +236,9 @@ def substep_transitions(
 def put_substep_level(levels: np.ndarray, Es: np.ndarray, substeps: np.ndarray) -> None:
     """Write ``Es`` (``S + (n_modes, n, n)``) into ``levels`` at each mode's level."""
     S = levels.shape[:-3]  # batch + (n_modes,)
-    idx = np.broadcast_to(np.broadcast_to(substeps, S)[..., None, None, None], S + (1,) + levels.shape[-2:])
+    idx = np.broadcast_to(
+        np.broadcast_to(substeps, S)[..., None, None, None], S + (1,) + levels.shape[-2:]
+    )
     vals = np.broadcast_to(Es, S + levels.shape[-2:])[..., None, :, :]
     np.put_along_axis(levels, idx, vals, axis=-3)
 

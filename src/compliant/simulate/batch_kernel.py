@@ -362,7 +362,8 @@ def plan(
     servo_sat = bool(ints["servo_sat"])
     P = arrays["par"]
     pc = bool(np.any(P[:, kernel.P_PC] > 0.0))
-    co_all, cs_all = arrays["clip_out"], arrays["clip_state"]
+    co_all, cs_all = arrays["clip_out"][:, 0], arrays["clip_state"][:, 0]
+    cx_all, cxs_all = arrays["clip_out"][:, 1], arrays["clip_state"][:, 1]
     cf = _Coefficients(L)
     names = ["XE", "KE", "DE", "BIAS", "DIV", "X0", "T", "SUBF", "SUBC"]
     if servo_sat:
@@ -412,12 +413,16 @@ def plan(
             )
 
         co, cs = int(co_all[ph]), int(cs_all[ph])
+        cx, cxs = int(cx_all[ph]), int(cxs_all[ph])
         A = mat("Ac", n_q, n_q)
         Bm = mat("Bc", n_q, 6)
-        if cs >= 0:  # the clipped state is overwritten: its update is never used
-            A = A[:cs] + ((None,) * n_q,) + A[cs + 1 :]
-            Bm = Bm[:cs] + ((None,) * 6,) + Bm[cs + 1 :]
-        phases.append((A, Bm, mat("Cc", n_y, n_q), mat("Dc", n_y, 6), mat("Ec", n_w, n_y), co, cs))
+        for c in (cs, cxs):
+            if c >= 0:  # a clipped state is overwritten: its update is never used
+                A = A[:c] + ((None,) * n_q,) + A[c + 1 :]
+                Bm = Bm[:c] + ((None,) * 6,) + Bm[c + 1 :]
+        phases.append(
+            (A, Bm, mat("Cc", n_y, n_q), mat("Dc", n_y, 6), mat("Ec", n_w, n_y), co, cs, cx, cxs)
+        )
     # The current-mode rows follow the per-lane rows read from CL.
     n_lane = len(cf.lane)
     mode_rows = tuple((n_lane + r, i, j) for r, (i, j) in enumerate(pending))
@@ -529,7 +534,7 @@ def _source(sp: _Spec) -> tuple[str, int]:
         return out
 
     def body(ph: int) -> list[str]:
-        A, Bm, C, D, E, co, cs = sp.phases[ph]
+        A, Bm, C, D, E, co, cs, cx, cxs = sp.phases[ph]
         o = [f"{sv[i]} = {s[i]}" for i in range(n_a - 1)]
         if sp.affine:
             o.append(f"one = {s[n_a - 1]}")
@@ -561,6 +566,13 @@ def _source(sp: _Spec) -> tuple[str, int]:
             o.append(f"y{i} = {_sum(terms)}")
         if co >= 0:
             o.append(f"y{co} = {_clip(f'y{co}', par['VLIM'])}")
+        if cx >= 0:  # kernel: x_c within VLIM * T of its previous value
+            o += [
+                f"dlim = {par['VLIM']} * {par['T']}",
+                f"pxh = q{cxs} + dlim",
+                f"pxl = q{cxs} - dlim",
+                f"y{cx} = pxh if y{cx} > pxh else (pxl if y{cx} < pxl else y{cx})",
+            ]
         for i in range(n_w):
             terms = [_term(E[i][j], f"y{j}") for j in range(n_y) if E[i][j] is not None]
             o.append(f"w{i} = {_sum(terms)}")
@@ -569,6 +581,9 @@ def _source(sp: _Spec) -> tuple[str, int]:
         for i in range(n_q):
             if i == cs:
                 o.append(f"{q[cs]} = y{co}")
+                continue
+            if i == cxs:
+                o.append(f"{q[cxs]} = y{cx}")
                 continue
             terms = [_term(A[i][j], f"q{j}") for j in range(n_q) if A[i][j] is not None]
             terms += [_term(Bm[i][j], m[j]) for j in range(6) if Bm[i][j] is not None]

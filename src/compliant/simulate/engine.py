@@ -160,15 +160,26 @@ def prepare(pb: ParameterBatch, arch: Architecture, lanes: bool = False) -> _Pre
     Dc = stack(lambda i: blocks[i].D)
     Ec = stack(lambda i: ctrl.phases[i].output_map)
     limited = sc.robot.velocity_limit is not None
+
+    def index(i: int | None, offset: int = 0) -> int:
+        return offset + i if (limited and i is not None) else -1
+
+    # Per phase: [v_c, x_c] of the law outputs and of the controller state.
     clip_out = np.array(
-        [p.clip_output if (limited and p.clip_output is not None) else -1 for p in ctrl.phases],
-        np.int64,
+        [[index(p.clip_output), index(p.clip_position_output)] for p in ctrl.phases], np.int64
     )
     clip_state = np.array(
-        [n_s + p.clip_state if (limited and p.clip_state is not None) else -1 for p in ctrl.phases],
+        [[index(p.clip_state, n_s), index(p.clip_position_state, n_s)] for p in ctrl.phases],
         np.int64,
     )
     n = int(round(sc.simulation.duration / T)) + 1
+    d = sc.control.delay_steps
+    if d >= _windows(n)[0]:
+        raise ParameterError(
+            f"control.delay_steps = {d}: the first command acts at t = {d * T:g} s, within "
+            f"the last fifth of the run (simulation.duration = {sc.simulation.duration:g} s) "
+            f"that the verdict judges; allowed: delay_steps x sample_time < 0.8 x duration"
+        )
     refs = reference_samples(sc, n, T)
 
     def flat(v: np.ndarray | float) -> np.ndarray:

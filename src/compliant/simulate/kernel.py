@@ -8,9 +8,10 @@ Numba-compiled; pure numerics. Per variant ``b`` and sample ``k``:
    observer's energy is updated with the sample just ended and, if it is in
    deficit, a damping force ``phi = -alpha v_hat`` is added to ``f`` (the law
    measures it) and, in step 4, to the applied command (the actuator applies it);
-3. the scheduled phase's law: ``y = C q + D m``; clip the virtual velocity;
-   command ``w = E y``; torque command limit; ``q <- A q + B m`` (the clipped
-   velocity written back);
+3. the scheduled phase's law: ``y = C q + D m``; the velocity limit: clip the
+   virtual velocity ``v_c`` to the limit and keep the virtual position ``x_c``
+   within limit x ``T_s`` of its previous value; command ``w = E y``; torque
+   command limit; ``q <- A q + B m`` (the clipped ``x_c, v_c`` written back);
 4. delay line: the command computed ``d`` samples ago becomes the held input;
 5. advance the plant exactly over ``[t_k, t_{k+1})`` in its current mode,
    locating each mode switch (contact onset/release, servo saturation) by
@@ -118,7 +119,10 @@ def _contact_touches(x0, v0, a0, x1, v1, a1, xe, ke, de, h, sc):
         return True
     if p0 > 0.0 and p1 > 0.0:
         return _touches(
-            ke * p0 + de * v0, ke * p1 + de * v1, ke * hv0 + de * (a0 * sc), ke * hv1 + de * (a1 * sc)
+            ke * p0 + de * v0,
+            ke * p1 + de * v1,
+            ke * hv0 + de * (a0 * sc),
+            ke * hv1 + de * (a1 * sc),
         )
     return False
 
@@ -145,9 +149,7 @@ def _accel(Xm, s, n):
 @nb.njit(cache=True, inline="always")
 def _may_switch(s, tmp, a0, a1, par, n_p, h, sc, servo_sat):
     """Whether a sub-step that ends in the mode it started in may hide a switch."""
-    if _contact_touches(
-        s[0], s[1], a0, tmp[0], tmp[1], a1, par[P_XE], par[P_KE], par[P_DE], h, sc
-    ):
+    if _contact_touches(s[0], s[1], a0, tmp[0], tmp[1], a1, par[P_XE], par[P_KE], par[P_DE], h, sc):
         return True
     if servo_sat:
         return _servo_touches(
@@ -257,7 +259,9 @@ def _advance(s, tmp, Etr, Xg, par, n_p, n_a, levels, servo_sat):
         a1 = _accel(Xg[m], tmp, n_a)
         if j < levels and (
             m2 != m
-            or _may_switch(s, tmp, a0, a1, par, n_p, T / (1 << j), float(1 << (levels - j)), servo_sat)
+            or _may_switch(
+                s, tmp, a0, a1, par, n_p, T / (1 << j), float(1 << (levels - j)), servo_sat
+            )
         ):
             j += 1
             continue
@@ -425,12 +429,21 @@ def _run_one(
             for j in range(6):
                 acc += Dc[b, ph, i, j] * m[j]
             y[i] = acc
-        co = clip_out[ph]
+        co = clip_out[ph, 0]
         if co >= 0:
             if y[co] > par[P_VLIM]:
                 y[co] = par[P_VLIM]
             elif y[co] < -par[P_VLIM]:
                 y[co] = -par[P_VLIM]
+        cx = clip_out[ph, 1]
+        if cx >= 0:
+            dlim = par[P_VLIM] * par[P_T]
+            pxh = q[clip_state[ph, 1]] + dlim
+            pxl = q[clip_state[ph, 1]] - dlim
+            if y[cx] > pxh:
+                y[cx] = pxh
+            elif y[cx] < pxl:
+                y[cx] = pxl
         slot = k % (delay + 1)
         for i in range(n_w):
             acc = 0.0
@@ -449,9 +462,12 @@ def _run_one(
             for j in range(6):
                 acc += Bc[b, ph, i, j] * m[j]
             qn[i] = acc
-        cs = clip_state[ph]
+        cs = clip_state[ph, 0]
         if cs >= 0:
             qn[cs] = y[co]
+        cxs = clip_state[ph, 1]
+        if cxs >= 0:
+            qn[cxs] = y[cx]
         for i in range(n_q):
             q[i] = qn[i]
         # The command computed d samples ago is applied now.
