@@ -210,12 +210,16 @@ class Admittance(ControlArchitecture):
         self, pb: ParameterBatch, sample_time: np.ndarray | float | None
     ) -> tuple[tuple[Phase, ...], tuple[int, ...]]:
         law = admittance_law(pb, sample_time)
+        # The virtual spring's state is the commanded motion (x_c, v_c): the velocity
+        # limit clips both. The measured (ros2) spring's state is an offset from the
+        # reference: only v_c is clipped there (its rule, AdmittanceRule, has no limit).
+        virtual = pb.scenario.control.admittance_spring is AdmittanceSpring.VIRTUAL
         phase = Phase(
             law,
             servo_map(pb, law.batch_shape),
             clip_output=1,
             clip_state=1,
-            clip_position_output=0,
-            clip_position_state=0,
+            clip_position_output=0 if virtual else None,
+            clip_position_state=0 if virtual else None,
         )
         return (phase,), (0,)

@@ -72,7 +72,7 @@ class SimulationResult:
 
 
 def _not_decaying(
-    r1: np.ndarray, r2: np.ndarray, scale: np.ndarray, noisy: np.ndarray
+    r1: np.ndarray, r2: np.ndarray, scale: np.ndarray, noisy: np.ndarray | bool
 ) -> np.ndarray:
     tol = 1e-6 * scale + 1e-12
     return (r2 > tol) & (r2 > np.where(noisy, 1.5, 0.99) * r1)
