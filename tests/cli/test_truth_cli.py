@@ -35,8 +35,9 @@ def test_plant_too_fast_for_the_substeps_is_refused(tmp_path):
 
 
 def test_reversed_sweep_axis_is_refused(tmp_path):
+    f = str(edited(tmp_path, "lesson.toml"))
     code, out, err = run(
-        "sweep", str(edited(tmp_path, "lesson.toml")), "--x", "environment.stiffness=1e4:1e2:5"
+        "sweep", f, "--architecture", "impedance", "--x", "environment.stiffness=1e4:1e2:5"
     )
     refused(code, out, err, "start must be below stop")
 
@@ -54,7 +55,7 @@ def test_damping_ratio_without_stiffness_is_refused(tmp_path):
 def test_analyze_at_the_damping_bound_says_stable(tmp_path):
     # Poles -2e8 and -7e-7 (closed form in tests/analysis/test_extremes.py).
     f = edited(tmp_path, "lesson.toml", {"environment.damping": 1e9})
-    out = run_json("analyze", str(f), "--architecture", "impedance")
+    out = run_json("analyze", str(f))
     cont = out["impedance"]["continuous"]
     assert cont["stable"] is True
     assert cont["dominant"]["pole"][0] == pytest.approx(-700 / (1e9 + 32), rel=1e-6)

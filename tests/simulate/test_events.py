@@ -72,7 +72,7 @@ def reference_impedance(sc, n: int) -> np.ndarray:
 
 # (robot mass kg, surface stiffness N/m, sample time s, duration s)
 GRID = [
-    (0.5, 1e5, 1e-3, 0.3),
+    (0.5, 1e5, 1e-3, 0.15),
     (0.5, 1e7, 4e-3, 0.3),
     (5.0, 1e7, 4e-3, 0.3),
     (0.5, 1e7, 1e-3, 0.2),

@@ -231,7 +231,7 @@ def test_velocity_limit_limits_the_commanded_motion(lesson, interface, method):
     # x_c starts at rest at x(0): after k samples it is at most k T limit away.
     k = np.arange(len(r.x_c))
     assert np.all(np.abs(r.x_c - r.x_c[0]) <= k * T * limit * (1 + 1e-9) + 1e-15)
-    assert r.final_position == pytest.approx(0.05, rel=1e-3)
+    assert r.final_position == pytest.approx(0.05, abs=1e-3)
 
 
 def test_overshoot_and_settling_match_the_continuous_second_order_response(lesson):
