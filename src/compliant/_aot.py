@@ -53,9 +53,11 @@ KERNELS: dict[str, tuple[str, str, tuple[str, ...]]] = {
 SIGNATURES: dict[str, tuple[str, ...]] = {
     "run_serial": (
         "Array(float64, 5, 'C', True, aligned=True)",
+        "Array(float64, 4, 'C', True, aligned=True)",
         *("Array(float64, 2, 'C', False, aligned=True)",),
         *("Array(float64, 4, 'C', False, aligned=True)",) * 5,
-        *("Array(int64, 1, 'C', False, aligned=True)",) * 3,
+        *("Array(int64, 2, 'C', False, aligned=True)",) * 2,
+        "Array(int64, 1, 'C', False, aligned=True)",
         "int64",
         *("Array(float64, 2, 'C', False, aligned=True)",) * 5,
         "int64",
