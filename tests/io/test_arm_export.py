@@ -141,18 +141,17 @@ def test_franka_arm_export_ratio_includes_the_robot_damping(tmp_path):
         )
 
 
-def test_ur5_ros2_export_is_stable_in_the_ros2_reference_over_the_range(tmp_path):
-    """The exported z axis in the independent ros2 rule (tests/controllers/ros2_reference.py).
+def _ur5_tool_z():
+    """The UR5 example's robot along the tool's z, built here from Pinocchio.
 
-    The robot along the tool's z is built here from Pinocchio (apparent mass and
-    the joint servo seen through ``M^-1 J^T u m_u``), not from the reduction;
-    the loop has the scenario's one sample of delay, over its ``K_e`` range.
+    Apparent mass and the example's joint servo seen through ``M^-1 J^T u m_u``
+    (not the package's reduction), as the independent ros2 model's ``Servoed``.
     """
     import numpy as np
     import pinocchio as pin
 
     from compliant.models.arm import robots_folder
-    from tests.controllers.ros2_reference import Servoed, spectral_radius
+    from tests.controllers.ros2_reference import Servoed
 
     model = pin.buildModelFromUrdf(str(robots_folder() / "ur_description/urdf/ur5_robot.urdf"))
     data = model.createData()
@@ -166,12 +165,22 @@ def test_ur5_ros2_export_is_stable_in_the_ros2_reference_over_the_range(tmp_path
     shape = Minv @ Jz * m
     kp = np.array([20000.0] * 3 + [4000.0] * 3)  # the example's [arm.joint_servo]
     kv = np.array([400.0] * 3 + [60.0] * 3)
-    robot = Servoed(
+    return Servoed(
         m,
         float((model.damping * shape**2).sum()),
         float((kp * shape**2).sum()),
         float((kv * shape**2).sum()),
     )
+
+
+def test_ur5_ros2_export_is_stable_in_the_ros2_reference_over_the_range(tmp_path):
+    """The exported z axis in the independent ros2 rule (tests/controllers/ros2_reference.py),
+    with the scenario's one sample of delay, over its ``K_e`` range."""
+    import numpy as np
+
+    from tests.controllers.ros2_reference import spectral_radius
+
+    robot = _ur5_tool_z()
     ur5 = edited(tmp_path, "arm_ur5_hand_guiding.toml", {"arm.configurations": "random:2"})
     code, text, err = run("export", str(ur5), "--format", "ros2-admittance", "--axis", "z")
     assert code == 0, err
@@ -186,3 +195,32 @@ def test_ur5_ros2_export_is_stable_in_the_ros2_reference_over_the_range(tmp_path
     }
     for k_e in np.geomspace(100.0, 1000.0, 7):  # environment.stiffness_range, D_e = 20
         assert spectral_radius(robot, rule, k_e, 20.0, 0.002, delay=1) < 1.0
+
+
+def test_tune_for_ros2_on_an_arm_tunes_the_law_ros2_runs(tmp_path):
+    """`tune ARM --for ros2-admittance`: each axis on ros2's law, not the scenario's own.
+
+    The range-stability figure of the z axis (worst at 2x the stiffest K_e, 2000 N/m)
+    equals the spectral radius of the independent ros2 rule there; the scenario's
+    own law (exact, virtual spring) gives 0.99216, ros2's 0.99170.
+    """
+    import math
+
+    from tests.cli.helpers import run_json
+    from tests.controllers.ros2_reference import spectral_radius
+
+    ur5 = edited(tmp_path, "arm_ur5_hand_guiding.toml", {"arm.configurations": "random:2"})
+    d = run_json("tune", str(ur5), "--for", "ros2-admittance", "--axis", "z")["axes"]["z"]
+    assert d["parameters"] == pytest.approx(
+        {"mass": 5.0, "damping": math.sqrt(1000.0), "stiffness": 50.0}
+    )
+    (stab,) = [c for c in d["constraints"] if c["name"] == "stability over the environment range"]
+    rule = {
+        "mass": 5.0,
+        "damping_ratio": 1.0,
+        "stiffness": 50.0,
+        "joint_damping": 0.0,
+        "filter_coefficient": -math.expm1(-2.0 * math.pi * 30.0 * 0.002),  # cutoff_hz 30
+    }
+    want = spectral_radius(_ur5_tool_z(), rule, 2000.0, 20.0, 0.002, delay=1)
+    assert stab["value"] == pytest.approx(want, rel=1e-9)

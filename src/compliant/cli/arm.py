@@ -431,11 +431,16 @@ def arm_verdict(recommendations: dict[str, str], contact_axis: str) -> tuple[str
     return r, f"{r} on the contact axis {contact_axis}; the axes differ ({others})"
 
 
-def choose_arm(sc: ArmScenario, axes: tuple[str, ...], zeta: float, as_json: bool) -> None:
-    """`choose` on an arm: each axis' verdict, and one for the arm with per-axis reasons."""
+def choose_arm(
+    sc: ArmScenario, axes: tuple[str, ...], zeta: float, as_json: bool, target: str | None = None
+) -> None:
+    """`choose` on an arm: each axis' verdict, and one for the arm with per-axis reasons.
+
+    ``target`` (``--for``): each axis tuned with the law that controller runs.
+    """
     from compliant.choose.recommend import choose as run
 
-    res = run_axes(sc, axes, lambda one: run(one, zeta).to_dict())
+    res = run_axes(sc, axes, lambda one: run(one, zeta, target=target).to_dict())
     recs = {a: d["recommendation"] for a, d in res.items() if not isinstance(d, str)}
     contact = AXES[sc.contact.axis]
     verdict, why = arm_verdict(recs, contact)
@@ -558,11 +563,18 @@ def export_arm(sc: ArmScenario, fmt: str, axis: str | None, out_file: Path | Non
         err.print(f"wrote {out_file}", markup=False)
 
 
-def tune_arm(sc: ArmScenario, axes: tuple[str, ...], arch: Any, zeta: float, as_json: bool) -> None:
-    """`tune` on an arm: each axis' 1-DOF tuning of ``arch``."""
+def tune_arm(
+    sc: ArmScenario,
+    axes: tuple[str, ...],
+    arch: Any,
+    zeta: float,
+    as_json: bool,
+    target: str | None = None,
+) -> None:
+    """`tune` on an arm: each axis' 1-DOF tuning of ``arch``; ``target``: the law ``--for`` runs."""
     from compliant.choose.tune import tune as run
 
-    res = run_axes(sc, axes, lambda one: run(one, arch, zeta).to_dict())
+    res = run_axes(sc, axes, lambda one: run(one, arch, zeta, target).to_dict())
     summary = arm_header(sc) | {
         "satisfied": all(d["satisfied"] for d in res.values() if not isinstance(d, str))
     }

@@ -89,7 +89,7 @@ def choose(
         check_target(target)
     loaded = load_any(file)
     if not isinstance(loaded, Scenario):  # an arm: a verdict per axis and for the arm
-        choose_arm(loaded, parse_axes(axis), zeta, as_json)
+        choose_arm(loaded, parse_axes(axis), zeta, as_json, target)
         return
     sc = loaded
     cost.check(sc, "choose")
@@ -201,7 +201,7 @@ def tune(
     if not isinstance(loaded, Scenario):  # an arm: each axis tuned
         if out_file is not None:
             raise UsageError("--out writes a 1-DOF scenario; for an arm use --json")
-        tune_arm(loaded, parse_axes(axis), arch, zeta, as_json)
+        tune_arm(loaded, parse_axes(axis), arch, zeta, as_json, target)
         return
     sc = loaded
     cost.check(sc, "choose")
