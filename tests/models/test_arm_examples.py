@@ -64,3 +64,23 @@ def test_every_arm_example_reads_and_reduces():
         sc = load_arm(EXAMPLES / name)
         axes = axis_scenarios(sc)
         assert all(not isinstance(v, str) for v in axes.values()), name
+
+
+def test_franka_export_of_the_wrist_example_is_refused_where_its_law_is_unstable(tmp_path):
+    """The export promises stability: at 50 N m/rad the rz loop's radius (closed form) > 1."""
+    import re
+
+    from tests.cli.helpers import edited, run
+
+    sc = load_arm(EXAMPLES / "arm_panda_wrist.toml")
+    one = axis_scenarios(sc)["rz"]
+    want = _pd_difference_rho(one.robot.mass, one.robot.damping, 50.0, 2.0 * 50.0**0.5, 1e-3)
+    path = edited(tmp_path, "arm_panda_wrist.toml", {"arm.configurations": "random:2"})
+    out = tmp_path / "franka.yaml"
+    code, text, err = run("export", str(path), "--format", "franka-impedance", "--out", str(out))
+    assert code == 2 and not out.exists() and text == ""
+    line = err.strip()
+    assert "\n" not in line and "Traceback" not in line
+    assert "axis rz" in line and "rotational_stiffness" in line
+    (radius,) = re.findall(r"spectral radius ([0-9.]+)", line)
+    assert float(radius) == pytest.approx(want, rel=1e-5)

@@ -533,6 +533,8 @@ def export_arm(sc: ArmScenario, fmt: str, axis: str | None, out_file: Path | Non
         elif fmt == "franka-impedance":
             k = {a: sc.target.stiffness[AXES.index(a)] for a in usable}
             ones_ok = {a: one for a, one in usable.items() if isinstance(one, Scenario)}
+            for a, one in ones_ok.items():
+                _check_franka_axis(a, one, k[a])
             m = {a: float(one.robot.mass) for a, one in ones_ok.items()}
             d_r = {a: float(one.robot.damping) for a, one in ones_ok.items()}
             d_t = {a: float(one.target.damping) for a, one in ones_ok.items()}
@@ -561,6 +563,34 @@ def export_arm(sc: ArmScenario, fmt: str, axis: str | None, out_file: Path | Non
             write_text(tmp[out_file], text)
 
         err.print(f"wrote {out_file}", markup=False)
+
+
+def _check_franka_axis(axis: str, one: Scenario, stiffness: float) -> None:
+    """Refuse (one line) where the Franka example's law is unstable on the axis.
+
+    The law that runs: PD without force feedback at the 1 kHz FCI period, damping
+    ``2 sqrt(K)`` (``complianceParamCallback``), rendering the axis' apparent mass;
+    sampled stability over the axis' environment range (free axes: in free space).
+    """
+    import math
+
+    from compliant.analysis.summary import range_stability
+    from compliant.choose.targets import target_law
+    from compliant.models.batch import ParameterBatch
+    from compliant.models.parameters import Architecture
+
+    law = target_law(one, "franka-impedance").replace(
+        **{"target.mass": one.robot.mass, "target.damping": 2.0 * math.sqrt(stiffness)}
+    )
+    rs = range_stability(ParameterBatch(law), Architecture.IMPEDANCE, sampled=True)
+    if not rs.stable:
+        group = "rotational" if axis.startswith("r") else "translational"
+        raise ParameterError(
+            f"franka-impedance: axis {axis}: the controller's law (K = {stiffness:g}, "
+            f"D = 2 sqrt(K) = {2.0 * math.sqrt(stiffness):.4g}, 1 kHz, apparent mass "
+            f"{one.robot.mass:.4g}) is unstable here (spectral radius {rs.worst:.6g} at "
+            f"K_e = {rs.worst_stiffness:.4g}): lower target.stiffness ({group}_stiffness)"
+        )
 
 
 def tune_arm(
