@@ -46,7 +46,8 @@ def test_ros2_arm_vectors_validate_against_the_peer_definition(definition):
     assert definition_errors(params, definition) == []
     adm = params["admittance"]
     assert adm["selected_axes"] == [True, False, True, False, False, True]
-    assert adm["mass"] == [5.0, 1.0, 8.0, 1.0, 1.0, 0.5]
+    # x and z differ: y keeps 1; rz alone: rx and ry take its 0.5 (isotropic group).
+    assert adm["mass"] == [5.0, 1.0, 8.0, 0.5, 0.5, 0.5]
     assert adm["stiffness"] == [50.0, 0.0, 200.0, 0.0, 0.0, 5.0]
     # admittance_rule_impl.hpp: D = damping_ratio * 2 * sqrt(M K) gives back D_d.
     for i, g in ((0, gains["x"]), (2, gains["z"]), (5, gains["rz"])):
@@ -55,6 +56,25 @@ def test_ros2_arm_vectors_validate_against_the_peer_definition(definition):
     # The sensor filter is the single-axis export's (tested there against control_toolbox).
     single = ros2_admittance(gains["z"], "z")["admittance_controller"]["ros__parameters"]
     assert params["ft_sensor"] == single["ft_sensor"]
+
+
+def test_ros2_arm_one_axis_is_exact_for_a_rotated_control_frame():
+    """calculate_admittance_rule (admittance_rule_impl.hpp): forces masked in the control
+    frame, ``X_ddot = mass_inv .* F_base`` in the base frame. Transcribed here for the
+    translational block: with z alone selected, a tool-z force gives ``F / M_z`` along the
+    control frame's z and nothing across it, whatever the control frame's rotation."""
+    import numpy as np
+    from scipy.spatial.transform import Rotation
+
+    adm = ros2_admittance_arm({"z": _g(8.0, 60.0, 200.0)})["admittance_controller"]
+    adm = adm["ros__parameters"]["admittance"]
+    mass_inv = 1.0 / np.array(adm["mass"][:3])
+    select = np.array(adm["selected_axes"][:3], float)
+    for R in Rotation.random(5, random_state=1).as_matrix():
+        F_base = R @ np.array([0.3, -0.2, 2.0])  # some force, given in the control frame
+        F_base = R @ ((R.T @ F_base) * select)  # zero out forces in the control frame
+        acc_control = R.T @ (mass_inv * F_base)
+        np.testing.assert_allclose(acc_control, [0.0, 0.0, 2.0 / 8.0], atol=1e-12)
 
 
 def test_ros2_arm_refuses_with_the_axis_named():

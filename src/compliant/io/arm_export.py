@@ -34,10 +34,12 @@ def ros2_admittance_arm(
     the tuned axes (``zeta = D_d / (2 sqrt(M_d K_d))``, which the controller turns
     back into ``D = zeta 2 sqrt(M K)``, ``admittance_rule_impl.hpp``);
     ``selected_axes`` is true on those axes; the others get no force, no
-    stiffness and no damping, and mass 1. ``ft_sensor.filter_coefficient`` is the
-    axes' common filter (they share one sensor). The rule applies ``mass_inv`` in
-    the base frame but masks forces in ``control.frame.id``: per-axis masses are
-    exact when the two frames are aligned (``arm.axes_frame = "world"`` with the
+    stiffness and no damping, and the mass of their group's selected axes where
+    those share one (an isotropic group, exact for any control frame), else 1.
+    ``ft_sensor.filter_coefficient`` is the axes' common filter (they share one
+    sensor). The rule applies ``mass_inv`` in the base frame but masks forces in
+    ``control.frame.id``: differing masses within a group are exact only when the
+    two frames are aligned (``arm.axes_frame = "world"`` with the
     control frame the base).
 
     ``command_interfaces`` follow ``velocity_command`` (as the single-axis
@@ -77,6 +79,14 @@ def ros2_admittance_arm(
         mass[i] = p["admittance"]["mass"][i]
         zeta[i] = p["admittance"]["damping_ratio"][i]
         stiffness[i] = p["admittance"]["stiffness"][i]
+    # As the single-axis export: the rule applies mass_inv in the base frame but masks
+    # forces in the control frame, so where a group's selected axes share one mass the
+    # unselected axes of that group get it too (isotropic: exact for any control frame).
+    for group in (range(3), range(3, 6)):
+        chosen = {mass[i] for i in group if AXES[i] in per_axis}
+        if len(chosen) == 1:
+            for i in group:
+                mass[i] = next(iter(chosen))
     first = next(iter(per_axis.values()))
     params = {
         "command_interfaces": ros2_command_interfaces(velocity_command),
