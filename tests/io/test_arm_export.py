@@ -244,3 +244,8 @@ def test_tune_for_ros2_on_an_arm_tunes_the_law_ros2_runs(tmp_path):
     }
     want = spectral_radius(_ur5_tool_z(), rule, 2000.0, 20.0, 0.002, delay=1)
     assert stab["value"] == pytest.approx(want, rel=1e-9)
+    # choose --for on the arm tunes its admittance candidate on the same law.
+    chosen = run_json("choose", str(ur5), "--for", "ros2-admittance", "--axis", "z")
+    candidate = chosen["axes"]["z"]["candidates"]["admittance"]
+    assert candidate["worst_stiffness"] == 2000.0
+    assert candidate["worst_spectral_radius"] == pytest.approx(want, rel=1e-9)
