@@ -84,3 +84,7 @@ def test_franka_export_of_the_wrist_example_is_refused_where_its_law_is_unstable
     assert "axis rz" in line and "rotational_stiffness" in line
     (radius,) = re.findall(r"spectral radius ([0-9.]+)", line)
     assert float(radius) == pytest.approx(want, rel=1e-5)
+    # A position-controlled arm has no Franka torque law at all.
+    ur5 = edited(tmp_path, "arm_ur5_hand_guiding.toml", {"arm.configurations": "random:2"})
+    code, text, err = run("export", str(ur5), "--format", "franka-impedance")
+    assert code == 2 and text == "" and "torque" in err and "\n" not in err.strip()

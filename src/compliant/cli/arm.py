@@ -23,7 +23,7 @@ from compliant.cli.common import (
     print_json,
 )
 from compliant.executor import LOCAL, open_executor, parse_scheduler
-from compliant.models.parameters import ParameterError, Scenario
+from compliant.models.parameters import Interface, ParameterError, Scenario
 
 if TYPE_CHECKING:
     from compliant.models.reduction import ArmScenario
@@ -532,6 +532,11 @@ def export_arm(sc: ArmScenario, fmt: str, axis: str | None, out_file: Path | Non
             )
         elif fmt == "franka-impedance":
             k = {a: sc.target.stiffness[AXES.index(a)] for a in usable}
+            if sc.interface is not Interface.TORQUE:
+                raise ParameterError(
+                    f"franka-impedance: arm.interface = {sc.interface.value!r}: the Franka "
+                    "example controller commands joint torques (allowed: 'torque')"
+                )
             ones_ok = {a: one for a, one in usable.items() if isinstance(one, Scenario)}
             for a, one in ones_ok.items():
                 _check_franka_axis(a, one, k[a])
@@ -582,6 +587,9 @@ def _check_franka_axis(axis: str, one: Scenario, stiffness: float) -> None:
     law = target_law(one, "franka-impedance").replace(
         **{"target.mass": one.robot.mass, "target.damping": 2.0 * math.sqrt(stiffness)}
     )
+    why = law.check_architecture(Architecture.IMPEDANCE)
+    if why is not None:
+        raise ParameterError(f"franka-impedance: axis {axis}: {why}")
     rs = range_stability(ParameterBatch(law), Architecture.IMPEDANCE, sampled=True)
     if not rs.stable:
         group = "rotational" if axis.startswith("r") else "translational"
