@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -67,41 +68,11 @@ def simulate(
     if as_json:
         print_json({r.architecture.value: r.summary() for r in results})
         return
-    table = Table(
-        title=f"{esc(scenario.name)}: simulation ({scenario.simulation.duration:g} s at "
+    title = (
+        f"{esc(scenario.name)}: simulation ({scenario.simulation.duration:g} s at "
         f"{1.0 / scenario.control.sample_time:g} Hz)"
     )
-    for col in (
-        "architecture",
-        "stable",
-        "final x (m)",
-        "final f_ext (N)",
-        "peak |f_ext| (N)",
-        "overshoot (%)",
-        "settling (s)",
-    ):
-        table.add_column(col)
-    for r in results:
-        s = r.summary()
-        table.add_row(
-            r.architecture.value,
-            "yes" if s["stable"] else "NO",
-            _num(s["final"]["position"], ".6g"),
-            _num(s["final"]["force"], ".4g"),
-            f"{s['peak_force']:.4g}",
-            _num(None if s["overshoot"] is None else 100 * s["overshoot"], ".3g"),
-            _num(s["settling_time"], ".3g"),
-        )
-    out.print(table)
-    for r in results:
-        if r.divergence_reason:
-            out.print(f"{r.architecture.value}: {r.divergence_reason}", markup=False)
-    if out_dir is not None:
-        out.print(
-            f"wrote {', '.join(r.architecture.value + '.csv' for r in results)} and "
-            f"simulation.png to {out_dir}",
-            markup=False,
-        )
+    _print_results(out, title, "stable", results, out_dir)
 
 
 def _arm_architectures(sc: Any, choice: str) -> list[Architecture]:
@@ -155,13 +126,21 @@ def _simulate_arm(sc: Any, architecture: str, out_dir: Path | None, as_json: boo
     if as_json:
         print_json({r.architecture.value: r.summary() for r in results})
         return
-    table = Table(
-        title=f"{esc(sc.name)}: multibody simulation ({sc.simulation.duration:g} s at "
+    title = (
+        f"{esc(sc.name)}: multibody simulation ({sc.simulation.duration:g} s at "
         f"{1.0 / sc.control.sample_time:g} Hz, {sc.arm.name}, along {sc.contact.name})"
     )
+    _print_results(out, title, "stable (every joint)", results, out_dir)
+
+
+def _print_results(
+    out: Any, title: str, stable_label: str, results: Sequence[Any], out_dir: Path | None
+) -> None:
+    """The summary table of simulated runs (1-DOF or multibody), reasons, files written."""
+    table = Table(title=title)
     for col in (
         "architecture",
-        "stable (every joint)",
+        stable_label,
         "final x (m)",
         "final f_ext (N)",
         "peak |f_ext| (N)",
