@@ -42,7 +42,7 @@ from compliant.controllers.cartesian import ArmSetup, arm_setup, position_servo_
 from compliant.models.arm import ArmModel
 from compliant.models.arm_contact import as_jacobian, as_square, move_along
 from compliant.models.parameters import Architecture, Interface, ParameterError, Scenario
-from compliant.simulate.results import SETTLING_BAND, _not_decaying
+from compliant.simulate.results import SETTLING_BAND, _not_decaying, run_summary
 
 #: Relative agreement of MuJoCo's and Pinocchio's ``M(q)`` and ``g(q)`` a run needs.
 DYNAMICS_RTOL = 1e-9
@@ -305,16 +305,7 @@ class ArmSimulationResult:
 
     def summary(self) -> dict[str, Any]:
         """JSON-ready summary: the keys of the 1-DOF ``simulate --json``."""
-        return {
-            "stable": self.stable,
-            "diverged_at": self.diverged_at,
-            "divergence_reason": self.divergence_reason,
-            "final": {"position": self.final_position, "force": self.final_force},
-            "peak_force": self.peak_force,
-            "overshoot": self.overshoot,
-            "settling_time": self.settling_time,
-            "contact_switches": self.contact_switches,
-        }
+        return run_summary(self)
 
 
 def _stable(signals: list[np.ndarray], noisy: bool) -> bool:

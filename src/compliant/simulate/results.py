@@ -59,16 +59,21 @@ class SimulationResult:
 
     def summary(self) -> dict[str, Any]:
         """JSON-ready summary (the keys of ``simulate --json``)."""
-        return {
-            "stable": self.stable,
-            "diverged_at": self.diverged_at,
-            "divergence_reason": self.divergence_reason,
-            "final": {"position": self.final_position, "force": self.final_force},
-            "peak_force": self.peak_force,
-            "overshoot": self.overshoot,
-            "settling_time": self.settling_time,
-            "contact_switches": self.contact_switches,
-        }
+        return run_summary(self)
+
+
+def run_summary(r: Any) -> dict[str, Any]:
+    """The keys of ``simulate --json`` from a run's fields (1-DOF or multibody)."""
+    return {
+        "stable": r.stable,
+        "diverged_at": r.diverged_at,
+        "divergence_reason": r.divergence_reason,
+        "final": {"position": r.final_position, "force": r.final_force},
+        "peak_force": r.peak_force,
+        "overshoot": r.overshoot,
+        "settling_time": r.settling_time,
+        "contact_switches": r.contact_switches,
+    }
 
 
 def _not_decaying(
