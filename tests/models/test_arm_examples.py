@@ -47,6 +47,20 @@ def _pd_difference_rho(m: float, d: float, K: float, D: float, T: float) -> floa
     return float(np.max(np.abs(np.linalg.eigvals(Phi))))
 
 
+def _pd_measured_rho(m: float, d: float, K: float, D: float, T: float) -> float:
+    """Spectral radius of ``m a + d v = u``, ``u = -K x_k - D v_k`` held (ZOH).
+
+    franka_ros's ``CartesianImpedanceExampleController::update`` damps the
+    measured joint velocity: ``tau_task = J^T (-K error - D (J dq))`` with ``dq``
+    libfranka's ``robot_state.dq``. Written here from that law, not from the package.
+    """
+    A = np.array([[0.0, 1.0], [0.0, -d / m]])
+    B = np.array([[0.0], [1.0 / m]])
+    E = expm(np.block([[A, B], [np.zeros((1, 3))]]) * T)
+    Phi = E[:2, :2] - E[:2, 2:] @ np.array([[K, D]])
+    return float(np.max(np.abs(np.linalg.eigvals(Phi))))
+
+
 def test_panda_wrist_spectral_radius_equals_the_sampled_pd_closed_form():
     """analyze's rz figures (docs/arms.md: 1.035 at 50 N m/rad, 0.998 at 10) from the law itself."""
     sc = load_arm(EXAMPLES / "arm_panda_wrist.toml")
@@ -67,14 +81,15 @@ def test_every_arm_example_reads_and_reduces():
 
 
 def test_franka_export_of_the_wrist_example_is_refused_where_its_law_is_unstable(tmp_path):
-    """The export promises stability: at 50 N m/rad the rz loop's radius (closed form) > 1."""
+    """The export promises stability on Franka's law (measured velocity): radius > 1 at 50."""
     import re
 
     from tests.cli.helpers import edited, run
 
     sc = load_arm(EXAMPLES / "arm_panda_wrist.toml")
     one = axis_scenarios(sc)["rz"]
-    want = _pd_difference_rho(one.robot.mass, one.robot.damping, 50.0, 2.0 * 50.0**0.5, 1e-3)
+    want = _pd_measured_rho(one.robot.mass, one.robot.damping, 50.0, 2.0 * 50.0**0.5, 1e-3)
+    assert want > 1.1  # measured-velocity damping D T / I = 2.1 overshoots: worse than 1.035
     path = edited(tmp_path, "arm_panda_wrist.toml", {"arm.configurations": "random:2"})
     out = tmp_path / "franka.yaml"
     code, text, err = run("export", str(path), "--format", "franka-impedance", "--out", str(out))

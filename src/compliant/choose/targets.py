@@ -13,7 +13,10 @@ runs, so the numbers tuned are those of the law that will run.
   ``joint_damping`` is written so that the law keeps the tuned damping.
 - ``franka-impedance`` (franka_ros ``CartesianImpedanceExampleController``):
   impedance without force feedback (a PD law rendering the robot's mass) at
-  the 1 kHz FCI period.
+  the 1 kHz FCI period, damping the *measured* velocity
+  (``control.velocity_estimate = "measured"``): the example's update computes
+  ``tau_task = J^T (-K error - D (J dq))`` with ``dq`` libfranka's measured
+  joint velocity ``robot_state.dq``, not a difference of positions.
 
 :func:`verify_ros2` reads the ros2 parameters back, rebuilds the law the
 controller will run from them and computes its stability over the
@@ -38,6 +41,7 @@ from compliant.models.parameters import (
     Discretization,
     ParameterError,
     Scenario,
+    VelocityEstimate,
 )
 
 #: Target controllers (the export format names) and the architecture each runs.
@@ -70,7 +74,11 @@ def target_law(sc: Scenario, target: str) -> Scenario:
             }
         )
     return sc.replace(
-        **{"control.force_feedback": False, "control.sample_time": FRANKA_SAMPLE_TIME}
+        **{
+            "control.force_feedback": False,
+            "control.sample_time": FRANKA_SAMPLE_TIME,
+            "control.velocity_estimate": VelocityEstimate.MEASURED,
+        }
     )
 
 
