@@ -4,13 +4,17 @@ Everything else about the package is in ``pyproject.toml``. The kernels are
 compiled with numba's ``pycc`` into extension modules, so that the first
 command on a fresh machine runs without JIT compilation. Each is optional: if
 one cannot be built, installation goes on and that kernel is compiled by the
-JIT on first use instead (the CLI says so).
+JIT on first use instead (the CLI says so on one line, naming the kernel whose
+build is missing; ``python -m compliant._aot`` lists them). With
+``COMPLIANT_AOT_REQUIRED=1`` (CI) a kernel that fails to build fails the
+installation instead, with the reason: ``pip -q`` hides this script's warnings.
 """
 
 from __future__ import annotations
 
 import os
 import sys
+import traceback
 
 from setuptools import setup
 from setuptools.command.build_ext import build_ext
@@ -34,8 +38,14 @@ class BuildExt(build_ext):
                 prepare(self)
             super().build_extension(ext)
         except Exception as err:  # noqa: BLE001 - optional: the JIT takes over
+            if os.environ.get("COMPLIANT_AOT_REQUIRED", "0") == "1":
+                traceback.print_exc()
+                raise SystemExit(f"error: {ext.name} not built: {err}") from err
             self.failed.add(ext.name)
-            print(f"warning: {ext.name} not built ({err}); it compiles on first use instead")
+            print(
+                f"warning: {ext.name} not built ({err}); it compiles on first use instead",
+                file=sys.stderr,
+            )
 
     def _built(self):  # type: ignore[no-untyped-def]
         return [e for e in self.extensions if e.name not in self.failed]
@@ -59,7 +69,12 @@ def ext_modules() -> list:
 
         return extensions()
     except Exception as err:  # noqa: BLE001 - no numba at build time: JIT only
-        print(f"warning: no ahead-of-time kernels ({err}); they compile on first use instead")
+        if os.environ.get("COMPLIANT_AOT_REQUIRED", "0") == "1":
+            raise SystemExit(f"error: no ahead-of-time kernels: {err}") from err
+        print(
+            f"warning: no ahead-of-time kernels ({err}); they compile on first use instead",
+            file=sys.stderr,
+        )
         return []
 
 

@@ -8,12 +8,16 @@
   ``python -m compliant._aot build``), each gives bit-identical results to the
   JIT on those same calls, and is refused for arguments of another type and
   when its fingerprint is not that of the sources.
-* A JIT compilation inside a command is announced on one line (on a terminal).
+* A JIT compilation inside a command is announced on one line (on a terminal),
+  also where an extension is missing (the JIT then runs the kernel, and the
+  line names the missing build).
 """
 
 from __future__ import annotations
 
 import io
+import os
+import sys
 from typing import Any
 
 import numba as nb
@@ -135,3 +139,64 @@ def test_jit_compilation_is_announced_on_one_line():
     with compile_notice(Console(file=piped, width=200)):
         assert fresh(2.0) == 3.5
     assert piped.getvalue() == ""
+
+
+def test_missing_build_falls_back_to_the_announced_jit(monkeypatch):
+    """A kernel whose extension is missing runs on the JIT, and its compilation says so.
+
+    Simulates an installation where ``compliant._aot_expm_range`` was not built
+    (the import fails), with a JIT dispatcher that has no disk cache (a fresh
+    machine): the exponential still equals SciPy's, and the one-line notice
+    names the kernel and the missing build.
+    """
+    import scipy.linalg
+
+    from compliant.cli.compile_notice import compile_notice
+
+    monkeypatch.setitem(sys.modules, "compliant._aot_expm_range", None)  # ImportError
+    _aot._extension.cache_clear()
+    try:
+        assert not _aot.available()["expm_range"]
+        X = np.array([[[0.0, 1.0, 0.0], [-400.0, -3.0, 0.2], [0.0, 0.0, 0.0]]]) * 1e-3
+        assert _aot.compiled("expm_range", (X, np.empty_like(X), 0, 1)) is None
+        fresh = nb.njit(nogil=True)(plant._expm_range.py_func)
+        monkeypatch.setattr(plant, "_expm_range", fresh)
+        buf = io.StringIO()
+        with compile_notice(Console(file=buf, width=300, force_terminal=True)):
+            E = plant.expm(X)
+        np.testing.assert_allclose(E[0], scipy.linalg.expm(X[0]), rtol=0, atol=1e-14)
+        assert fresh.signatures, "the JIT did not run"
+        text = buf.getvalue()
+        assert "compiled 1 kernel for first use" in text
+        assert "no ahead-of-time build of expm_range" in text
+    finally:
+        monkeypatch.undo()
+        _aot._extension.cache_clear()
+
+
+def test_check_exits_nonzero_without_builds():
+    """``python -m compliant._aot check`` fails (CI) where a kernel has no current build."""
+    import subprocess
+
+    env = dict(os.environ, COMPLIANT_AOT="0")
+    r = subprocess.run(
+        [sys.executable, "-m", "compliant._aot", "check"], env=env, capture_output=True, text=True
+    )
+    assert r.returncode == 1
+    assert r.stdout.count("JIT (no current build)") == len(_aot.KERNELS)
+
+
+def test_build_requirements_cover_what_the_kernels_need():
+    """pip builds the kernels in an isolated environment holding only these packages.
+
+    numba types ``@`` and ``np.linalg`` against SciPy's BLAS/LAPACK: without
+    scipy there, the simulation kernel failed to build ("scipy 0.16+ is
+    required for linear algebra") and silently fell back to the JIT.
+    """
+    import tomllib
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    requires = tomllib.loads((root / "pyproject.toml").read_text())["build-system"]["requires"]
+    names = {r.split(">")[0].split("=")[0].split("<")[0].strip().lower() for r in requires}
+    assert {"numba", "numpy", "scipy", "setuptools"} <= names

@@ -21,7 +21,9 @@ An extension is used only where
 Otherwise the JIT compiles, as before (the CLI then says so on one line).
 
 ``python -m compliant._aot build`` builds the extensions in place (a source
-checkout); ``python -m compliant._aot status`` says which are in use.
+checkout); ``python -m compliant._aot status`` says which are in use, and
+``python -m compliant._aot check`` also exits with status 1 when one is not
+(CI, after installing).
 """
 
 from __future__ import annotations
@@ -173,6 +175,14 @@ def available() -> dict[str, bool]:
     return {name: _extension(name) is not None for name in KERNELS}
 
 
+def kernel_of(function: str) -> str | None:
+    """The kernel name whose JIT function is called ``function`` (None if not a kernel)."""
+    for name, (_, attr, _) in KERNELS.items():
+        if attr == function:
+            return name
+    return None
+
+
 # ------------------------------------------------------------------ building
 
 
@@ -217,9 +227,10 @@ def build_inplace(names: list[str] | None = None) -> None:
 def main(argv: list[str]) -> int:
     if argv[:1] == ["build"]:
         build_inplace(argv[1:] or None)
-    for name, ok in available().items():
+    status = available()
+    for name, ok in status.items():
         print(f"{name}: {'ahead-of-time build in use' if ok else 'JIT (no current build)'}")
-    return 0
+    return 1 if argv[:1] == ["check"] and not all(status.values()) else 0
 
 
 if __name__ == "__main__":

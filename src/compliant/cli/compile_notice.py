@@ -3,7 +3,8 @@
 A kernel without a current ahead-of-time build (:mod:`compliant._aot`; a large
 batch, a new lane pattern, an installation built without a compiler) is
 compiled on first use, for seconds. Numba announces every compilation
-(``numba:compile`` events); the first starts the line, each names its kernel,
+(``numba:compile`` events); the first starts the line, each names its kernel
+(adding "no ahead-of-time build" for a kernel the build should have compiled),
 and the line ends saying how many were compiled (cached on disk afterwards).
 """
 
@@ -16,6 +17,8 @@ from typing import Any
 from rich.console import Console
 from rich.progress import BarColumn, Progress, TaskID, TextColumn, TimeElapsedColumn
 
+from compliant._aot import available, kernel_of
+
 LEAD = "compiling for first use on this machine (cached afterwards)"
 
 
@@ -24,6 +27,7 @@ class _Notice:
         self.console = console
         self.depth = 0
         self.count = 0
+        self.missing: list[str] = []
         self.progress: Progress | None = None
         self.task: TaskID | None = None
 
@@ -34,6 +38,13 @@ class _Notice:
         self.count += 1
         disp = event.data.get("dispatcher")
         name = getattr(getattr(disp, "py_func", None), "__qualname__", "kernel")
+        kernel = kernel_of(name)
+        if kernel is not None and not available()[kernel]:
+            # One of the kernels the package's build compiles ahead of time, whose
+            # build is missing or stale here (python -m compliant._aot); with a
+            # build, only large threaded batches compile it.
+            self.missing.append(kernel)
+            name += " (no ahead-of-time build)"
         if self.progress is None:
             self.progress = Progress(
                 TextColumn("{task.description}"),
@@ -53,8 +64,9 @@ class _Notice:
         if self.progress is None or self.task is None:
             return
         done = f"compiled {self.count} kernel{'s' if self.count > 1 else ''} for first use"
+        why = f"; no ahead-of-time build of {', '.join(self.missing)}" if self.missing else ""
         self.progress.update(
-            self.task, description=done + " (cached afterwards)", total=1, completed=1
+            self.task, description=f"{done} (cached afterwards{why})", total=1, completed=1
         )
         if failed:  # the error line stands alone
             self.progress.live.transient = True
