@@ -249,3 +249,37 @@ def test_tune_for_ros2_on_an_arm_tunes_the_law_ros2_runs(tmp_path):
     candidate = chosen["axes"]["z"]["candidates"]["admittance"]
     assert candidate["worst_stiffness"] == 2000.0
     assert candidate["worst_spectral_radius"] == pytest.approx(want, rel=1e-9)
+
+
+def test_franka_arm_export_warns_where_the_scenario_differs_from_the_controller(tmp_path):
+    """Each difference from franka_ros's law (1 kHz FCI loop, no force read, no inertia
+    shaping) is a warning in the arm export, as in the single-axis one (docs/exports.md)."""
+    base = edited(tmp_path, "arm_panda_surface.toml", {"arm.configurations": "random:2"})
+    code, text, err = run("export", str(base), "--format", "franka-impedance")
+    assert code == 0, err
+    # The example runs at 1 kHz on the apparent masses; only its wrist sensor's filter
+    # is not in the controller.
+    assert yaml.safe_load(text)["warnings"] == [
+        "force filter: the controller reads no force, the scenario's 50 Hz force filter "
+        "does not exist in it"
+    ]
+    path = edited(
+        tmp_path,
+        "arm_panda_surface.toml",
+        {
+            "arm.configurations": "random:2",
+            "control.sample_time": 0.002,
+            "target.mass": [2.0, 2.0, 2.0, 0.1, 0.1, 0.1],
+        },
+    )
+    code, text, err = run("export", str(path), "--format", "franka-impedance")
+    assert code == 0, err
+    warnings = yaml.safe_load(text)["warnings"]
+    assert any("sample time" in w and "0.002" in w for w in warnings)
+    masses = [w for w in warnings if w.startswith("mass: axis")]
+    assert len(masses) == 6 and any("axis x" in w and "0.95998" in w for w in masses)
+    d = franka_impedance_arm({"z": 200.0}, {"z": 4.0}, force_filter_cutoff_hz=20.0)
+    assert d["warnings"] == [
+        "force filter: the controller reads no force, the scenario's 20 Hz force filter "
+        "does not exist in it"
+    ]

@@ -544,7 +544,16 @@ def export_arm(sc: ArmScenario, fmt: str, axis: str | None, out_file: Path | Non
             d_r = {a: float(one.robot.damping) for a, one in ones_ok.items()}
             d_t = {a: float(one.target.damping) for a, one in ones_ok.items()}
             text = to_yaml(
-                franka_impedance_arm(k, m, sc.nullspace_stiffness, d_r, d_t),
+                franka_impedance_arm(
+                    k,
+                    m,
+                    sc.nullspace_stiffness,
+                    d_r,
+                    d_t,
+                    target_mass={a: float(one.target.mass) for a, one in ones_ok.items()},
+                    sample_time=sc.control.sample_time,
+                    force_filter_cutoff_hz=sc.force_sensor.cutoff_hz,
+                ),
                 f"compliant: Franka Cartesian impedance for {sc.name!r}\n"
                 "applied: the damping 2 sqrt(K) and the damping ratio it gives (with the "
                 "robot's own damping) on each axis' apparent mass; gains: the scenario's "

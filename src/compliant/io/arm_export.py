@@ -16,6 +16,7 @@ from compliant.io.export import (
     AXES,
     FRANKA_CFG,
     FRANKA_CONTROLLER,
+    FRANKA_SAMPLE_TIME,
     AxisGains,
     ExportError,
     ros2_admittance,
@@ -108,6 +109,10 @@ def franka_impedance_arm(
     nullspace_stiffness: float = 0.0,
     robot_damping: Mapping[str, float] | None = None,
     target_damping: Mapping[str, float] | None = None,
+    *,
+    target_mass: Mapping[str, float] | None = None,
+    sample_time: float = FRANKA_SAMPLE_TIME,
+    force_filter_cutoff_hz: float = 0.0,
 ) -> dict[str, Any]:
     """franka_ros Cartesian impedance example parameters, and what they apply on each axis.
 
@@ -133,6 +138,18 @@ def franka_impedance_arm(
         N s/m or N m s/rad per axis (the reduction's); absent axes: 0.
     target_damping : mapping axis -> float, optional
         The damping the scenario's target asks for per axis.
+    target_mass : mapping axis -> float, optional
+        The mass the scenario's target asks for per axis (an axis whose target
+        mass differs from its apparent mass gets a warning: the controller has
+        no inertia shaping).
+    sample_time : float
+        The scenario's ``control.sample_time`` (s); a warning unless 1 ms, the
+        FCI period the controller runs at.
+    force_filter_cutoff_hz : float
+        The scenario's force low-pass; a warning if set (the controller reads no force).
+
+    Each difference between the scenario's law and what the controller runs is
+    a line of ``warnings``, as in the single-axis export.
     """
     groups = {"translational_stiffness": AXES[:3], "rotational_stiffness": AXES[3:]}
     cfg: dict[str, float] = {}
@@ -178,7 +195,26 @@ def franka_impedance_arm(
         if target_damping is not None and a in target_damping:
             D = float(target_damping[a])
             wanted[a] = {"stiffness": k, "damping": D, "damping_ratio": ratio(m, k, D + d_r)}
+    warnings: list[str] = []
+    for a, mass in (target_mass or {}).items():
+        m = apparent_mass.get(a)
+        if m is not None and not math.isclose(mass, m, rel_tol=1e-9):
+            warnings.append(
+                f"mass: axis {a}: the controller has no inertia shaping and renders the "
+                f"apparent mass {m:.6g}, not the target's {mass:.6g}"
+            )
+    if not math.isclose(sample_time, FRANKA_SAMPLE_TIME, rel_tol=1e-9):
+        warnings.append(
+            f"sample time: the controller runs in the 1 kHz FCI loop (T_s = {FRANKA_SAMPLE_TIME} "
+            f"s), the scenario's control.sample_time is {sample_time:.6g} s"
+        )
+    if force_filter_cutoff_hz > 0.0:
+        warnings.append(
+            f"force filter: the controller reads no force, the scenario's "
+            f"{force_filter_cutoff_hz:.6g} Hz force filter does not exist in it"
+        )
     out: dict[str, Any] = {"controller": FRANKA_CONTROLLER, "parameters": cfg, "applied": applied}
     if target_damping is not None:
         out["gains"] = wanted
+    out["warnings"] = warnings
     return out
