@@ -116,6 +116,30 @@ def test_export_cli_on_an_arm(tmp_path, definition):
     params = yaml.safe_load(text)["admittance_controller"]["ros__parameters"]
     assert definition_errors(params, definition) == []
     assert params["admittance"]["selected_axes"] == [False, False, True, False, False, False]
+    # The robot's leaves, read here from the URDF itself: its movable joints in order,
+    # its root link, and the tool frame as control frame (the example's axes_frame is
+    # "tool": its z is the tool's z).
+    import xml.etree.ElementTree as ET
+
+    from compliant.models.arm import robots_folder
+
+    urdf = ET.parse(robots_folder() / "ur_description/urdf/ur5_robot.urdf").getroot()
+    movable = [j.get("name") for j in urdf.findall("joint") if j.get("type") != "fixed"]
+    children = {j.find("child").get("link") for j in urdf.findall("joint")}
+    (root,) = [lk.get("name") for lk in urdf.findall("link") if lk.get("name") not in children]
+    assert params["joints"] == movable
+    assert params["kinematics"] == {"base": root, "tip": "tool0"}
+    assert params["control"]["frame"]["id"] == "tool0"
+    world = edited(
+        tmp_path,
+        "arm_ur5_hand_guiding.toml",
+        {"arm.configurations": "random:2", "arm.axes_frame": "world"},
+    )
+    code, text, err = run("export", str(world), "--format", "ros2-admittance", "--axis", "z")
+    assert code == 0, err  # the world z axis: its control frame is the base
+    params = yaml.safe_load(text)["admittance_controller"]["ros__parameters"]
+    assert params["control"]["frame"]["id"] == root
+    assert definition_errors(params, definition) == []
     code, _, err = run("export", str(ur5), "--format", "json")
     assert code == 2 and "an arm exports ros2-admittance or franka-impedance" in err
 

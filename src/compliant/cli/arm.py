@@ -495,6 +495,7 @@ def export_arm(sc: ArmScenario, fmt: str, axis: str | None, out_file: Path | Non
     from compliant.io.arm_export import franka_impedance_arm, ros2_admittance_arm
     from compliant.io.export import ExportError, ros2_admittance, to_yaml
     from compliant.io.snippets import axis_gains
+    from compliant.models.arm import AxesFrame
     from compliant.models.parameters import Architecture
     from compliant.models.reduction import axis_scenarios
 
@@ -506,6 +507,7 @@ def export_arm(sc: ArmScenario, fmt: str, axis: str | None, out_file: Path | Non
     try:
         if fmt == "ros2-admittance":
             gains = {}
+            vcs: dict[str, bool] = {}
             for a, one in usable.items():
                 assert isinstance(one, Scenario)
                 why = one.check_architecture(Architecture.ADMITTANCE)
@@ -519,16 +521,34 @@ def export_arm(sc: ArmScenario, fmt: str, axis: str | None, out_file: Path | Non
                         f"constraint (binding: {result.binding}); run compliant tune --axis {a}"
                     )
                 gains[a] = axis_gains(one, result)
-                vc = result.scenario.robot.position_loop.velocity_command
-                single = ros2_admittance(gains[a], a, velocity_command=vc)
+                vcs[a] = result.scenario.robot.position_loop.velocity_command
+                single = ros2_admittance(gains[a], a, velocity_command=vcs[a])
                 check_ros2_export(
                     result.scenario, single["admittance_controller"]["ros__parameters"], a
                 )
+            if len(set(vcs.values())) > 1:  # one controller claims one set of interfaces
+                raise ParameterError(
+                    f"{fmt}: the axes' servos differ in robot.position_loop.velocity_command "
+                    f"{vcs}; one controller has one command_interfaces"
+                )
+            # The axes are axes of arm.axes_frame at arm.frame: the controller's
+            # control.frame.id is the tool frame or the URDF's base link.
+            control_frame = sc.arm.frame if sc.axes_frame is AxesFrame.TOOL else sc.arm.base_link
+            robot = {
+                "kinematics": {"base": sc.arm.base_link, "tip": sc.arm.frame},
+                "control": {"frame": {"id": control_frame}},
+            }
             text = to_yaml(
-                ros2_admittance_arm(gains, velocity_command=vc),
+                ros2_admittance_arm(
+                    gains,
+                    velocity_command=next(iter(vcs.values())),
+                    joints=sc.arm.joint_names,
+                    robot=robot,
+                ),
                 f"compliant: tuned admittance for {sc.name!r}, axes {', '.join(gains)}\n"
                 "force sign: the controller reads the F/T wrench as the force on the robot "
-                "(f_ext)",
+                f"(f_ext); axes of control.frame.id = {control_frame!r} "
+                f"(arm.axes_frame = {sc.axes_frame.value!r})",
             )
         elif fmt == "franka-impedance":
             k = {a: sc.target.stiffness[AXES.index(a)] for a in usable}

@@ -8,7 +8,7 @@ only gathers the axes into one parameter set.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 from compliant.io.export import (
@@ -28,6 +28,9 @@ def ros2_admittance_arm(
     gains: Mapping[str, AxisGains],
     controller_name: str = "admittance_controller",
     velocity_command: bool = True,
+    *,
+    joints: Sequence[str] | None = None,
+    robot: Mapping[str, Any] | None = None,
 ) -> dict[str, Any]:
     """ros2_controllers admittance parameters with every axis of ``gains`` selected.
 
@@ -44,7 +47,9 @@ def ros2_admittance_arm(
     control frame the base).
 
     ``command_interfaces`` follow ``velocity_command`` (as the single-axis
-    export); ``joint_damping`` is 0.
+    export); ``joint_damping`` is 0. ``joints`` and ``robot`` (robot-specific
+    leaves such as ``kinematics.tip`` and ``control.frame.id``) are checked and
+    written as the single-axis :func:`~compliant.io.export.ros2_admittance` does.
 
     Raises
     ------
@@ -59,7 +64,9 @@ def ros2_admittance_arm(
     per_axis: dict[str, dict[str, Any]] = {}
     for axis, g in gains.items():
         try:
-            p = ros2_admittance(g, axis, controller_name=controller_name)
+            p = ros2_admittance(
+                g, axis, controller_name=controller_name, joints=joints, robot=robot
+            )
         except ExportError as e:
             raise ExportError(f"axis {axis}: {e}") from None
         per_axis[axis] = p[controller_name]["ros__parameters"]
@@ -88,17 +95,14 @@ def ros2_admittance_arm(
         if len(chosen) == 1:
             for i in group:
                 mass[i] = next(iter(chosen))
-    first = next(iter(per_axis.values()))
-    params = {
-        "command_interfaces": ros2_command_interfaces(velocity_command),
-        "ft_sensor": {"filter_coefficient": first["ft_sensor"]["filter_coefficient"]},
-        "admittance": {
-            "selected_axes": [a in gains for a in AXES],
-            "mass": [float(v) for v in mass],
-            "damping_ratio": [float(v) for v in zeta],
-            "stiffness": [float(v) for v in stiffness],
-            "joint_damping": 0.0,
-        },
+    params = next(iter(per_axis.values()))  # robot leaves and the common filter
+    params["command_interfaces"] = ros2_command_interfaces(velocity_command)
+    params["admittance"] = {
+        "selected_axes": [a in gains for a in AXES],
+        "mass": [float(v) for v in mass],
+        "damping_ratio": [float(v) for v in zeta],
+        "stiffness": [float(v) for v in stiffness],
+        "joint_damping": 0.0,
     }
     return {controller_name: {"ros__parameters": params}}
 

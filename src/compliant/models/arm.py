@@ -145,6 +145,14 @@ class ArmModel:
         """Number of arm joints (``nv``)."""
         return int(self.model.nv)
 
+    @property
+    def base_link(self) -> str:
+        """The URDF's root link (the first body frame, fixed to the universe)."""
+        for f in self.model.frames:
+            if f.type == pin.FrameType.BODY and f.parentJoint == 0:
+                return str(f.name)
+        raise ValueError(f"{self.source}: no body fixed to the world")  # pragma: no cover
+
     def data(self) -> Any:
         """Fresh Pinocchio scratch data for this model."""
         return self.model.createData()
