@@ -341,3 +341,27 @@ def test_simulated_sweep_over_tiny_noise_keeps_the_noise_free_verdict(tmp_path):
     assert single["admittance"]["stable"] is False
     assert out["x"]["values"][0] == 0.0
     assert out["stable"][0] is False
+
+
+@pytest.mark.parametrize("arch", ["impedance", "admittance"])
+def test_sweep_continuous_verdict_is_analyzes_at_the_documented_bounds(tmp_path, arch):
+    # A 1 ug robot in contact with up to 1e9 N s/m: poles ~1e15 apart, the slow one
+    # near -7e-7 1/s. A tolerance relative to the fastest pole called every point
+    # unstable (its rounding, ~0.1 1/s, hides the slow pole's sign); each point's
+    # verdict and largest real part must be analyze's, and for impedance the
+    # cancellation-free slow root of M s^2 + (D_r + D_d + D_e) s + (K_d + K_e).
+    from compliant.analysis.summary import analyze_architecture
+
+    path = edited(tmp_path, "lesson.toml", {"robot.mass": 1e-6})
+    axis = "environment.damping=1e7:1e9:3:log"
+    out = run_json("sweep", str(path), "--architecture", arch, "--time", "continuous", "--x", axis)
+    sc = load(str(path))
+    for d, stable, top in zip(out["x"]["values"], out["stable"], out["max_real_part"], strict=True):
+        a = analyze_architecture(sc.replace(**{"environment.damping": d}), arch).continuous
+        assert stable is a.stable is True
+        assert top == pytest.approx(a.max_real_part, rel=1e-9)
+        if arch == "impedance":
+            D = sc.robot.damping + sc.target.damping + d
+            K = sc.target.stiffness + sc.environment.stiffness
+            slow = -2 * K / (D + np.sqrt(D * D - 4 * sc.robot.mass * K))
+            assert top == pytest.approx(slow, rel=1e-9)

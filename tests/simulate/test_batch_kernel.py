@@ -176,6 +176,30 @@ CASES: dict[str, tuple[str, str, dict[str, object], Overrides]] = {
         },
         environment,
     ),
+    "admittance-measured-velocity-limit-ramp": (
+        "lesson.toml",
+        "admittance",
+        {
+            "control.admittance_spring": "measured",
+            "control.admittance_discretization": "semi-implicit-euler",
+            "robot.velocity_limit": 0.04,
+            "reference.trajectory": ((0.0, -0.02), (0.1, 0.04), (0.3, 0.02)),
+        },
+        environment,
+    ),
+    "admittance-position-measured-velocity-limit-tustin-delay1": (
+        "lesson.toml",
+        "admittance",
+        {
+            "robot.interface": "position",
+            "control.admittance_spring": "measured",
+            "control.admittance_discretization": "tustin",
+            "control.delay_steps": 1,
+            "robot.velocity_limit": 0.05,
+            "reference.trajectory": ((0.0, 0.0), (0.2, 0.06)),
+        },
+        environment,
+    ),
     "admittance-position-saturation-delay1": (
         "lesson.toml",
         "admittance",

@@ -205,11 +205,19 @@ def test_velocity_limit_clips_virtual_velocity(lesson):
     assert r.final_position == pytest.approx(0.05, rel=1e-4)
 
 
+#: A reference moving at 0.2 m/s, five times the limit, then held.
+MOVING = ((0.0, 0.0), (0.25, 0.05))
+
+
+@pytest.mark.parametrize("reference", ["constant", "moving"])
+@pytest.mark.parametrize("spring", ["virtual", "measured"])
 @pytest.mark.parametrize("interface", ["torque", "position"])
 @pytest.mark.parametrize("method", ["exact", "tustin", "euler", "semi-implicit-euler"])
-def test_velocity_limit_limits_the_commanded_motion(lesson, interface, method):
-    # Unlimited, this admittance commands x_c at up to 0.065 m/s; with a 0.04 m/s limit
-    # neither v_c nor the commanded position's motion per sample may exceed it.
+def test_velocity_limit_limits_the_commanded_motion(lesson, interface, method, spring, reference):
+    # Unlimited, this admittance commands x_c at up to 0.065 m/s (virtual spring) or
+    # jumps to the reference (measured spring, whose command is x_d + offset); with
+    # a 0.04 m/s limit neither v_c nor the commanded position's motion per sample,
+    # from the idle command x(0) on, may exceed it.
     limit = 0.04
     sc = vary(
         lesson,
@@ -217,21 +225,81 @@ def test_velocity_limit_limits_the_commanded_motion(lesson, interface, method):
         robot__interface=interface,
         environment__position=1.0,
         control__admittance_discretization=method,
+        control__admittance_spring=spring,
         target__mass=5.0,
         simulation__duration=2.0,
+        reference__trajectory=MOVING if reference == "moving" else None,
     )
+    x0 = sc.simulation.initial_position
     free = simulate(vary(sc, robot__velocity_limit=None), "admittance")
     T = sc.control.sample_time
-    assert np.max(np.abs(np.diff(free.x_c))) / T > 1.5 * limit  # the limit is active
+    assert np.max(np.abs(np.diff(free.x_c, prepend=x0))) / T > 1.5 * limit  # active
     r = simulate(sc, "admittance")
-    speed = np.abs(np.diff(r.x_c)) / T
+    speed = np.abs(np.diff(r.x_c, prepend=x0)) / T
     assert np.max(speed) <= limit * (1 + 1e-9)
     assert np.max(speed) == pytest.approx(limit, rel=1e-6)
     assert np.max(np.abs(r.v_c)) <= limit
-    # x_c starts at rest at x(0): after k samples it is at most k T limit away.
-    k = np.arange(len(r.x_c))
-    assert np.all(np.abs(r.x_c - r.x_c[0]) <= k * T * limit * (1 + 1e-9) + 1e-15)
+    # x_c starts from x(0): after k + 1 samples it is at most (k + 1) T limit away.
+    k = np.arange(1, len(r.x_c) + 1)
+    assert np.all(np.abs(r.x_c - x0) <= k * T * limit * (1 + 1e-9) + 1e-15)
     assert r.final_position == pytest.approx(0.05, abs=1e-3)
+
+
+@pytest.mark.parametrize("reference", [((0.0, 0.0), (0.25, 0.05)), ((0.0, 0.0), (2.0, 0.4))])
+def test_velocity_limited_measured_spring_against_an_independent_loop(lesson, reference):
+    # ros2_controllers' update (admittance_rule_impl.hpp, calculate_admittance_rule:
+    # a = (f - D v_a - K (x - x_d)) / M; v_a += a T; p_a += v_a T; command x_d + p_a,
+    # v_d + v_a) with the commanded motion limited: v_c to +-limit, x_c to within
+    # limit T of the previous command (the idle x(0) first), and the offset state
+    # set to the limited command less the reference. Plant: position hardware in
+    # free space, M x'' + D x' = Kp (x_c - x) + Kv (v_c - v), integrated exactly
+    # over each held sample. The second reference moves at 0.2 m/s for the whole
+    # run (v_d != 0 throughout: v_a = v_c - v_d, not v_c).
+    from scipy.linalg import expm
+
+    limit = 0.04
+    sc = vary(
+        lesson,
+        robot__velocity_limit=limit,
+        robot__interface="position",
+        environment__position=1.0,
+        control__admittance_discretization="semi-implicit-euler",
+        control__admittance_spring="measured",
+        simulation__duration=1.5,
+        reference__trajectory=reference,
+    )
+    r = simulate(sc, "admittance")
+    M, D, Kp, Kv = 5.0, 2.0, 1.0e5, 1414.0
+    Md, Dd, Kd = 2.0, 30.0, 200.0
+    T = sc.control.sample_time
+    F = np.zeros((4, 4))
+    F[0, 1] = 1.0
+    F[1] = [-Kp / M, -(D + Kv) / M, Kp / M, Kv / M]
+    Phi = expm(F * T)
+    tp = np.array([p[0] for p in reference])
+    xp = np.array([p[1] for p in reference])
+    slope = (xp[1] - xp[0]) / (tp[1] - tp[0])
+    s = np.array([0.0, 0.0, 0.0, 0.0])
+    p_a = v_a = 0.0
+    prev = 0.0
+    xs, xcs = [], []
+    for k in range(len(r.t)):
+        t = k * T
+        x_d = float(np.interp(t, tp, xp))
+        v_d = slope if t < tp[-1] else 0.0
+        a = (0.0 - Dd * v_a - Kd * (s[0] - x_d)) / Md
+        v_a += a * T
+        p_a += v_a * T
+        v_c = min(max(v_d + v_a, -limit), limit)
+        x_c = min(max(x_d + p_a, prev - limit * T), prev + limit * T)
+        v_a, p_a, prev = v_c - v_d, x_c - x_d, x_c
+        xs.append(s[0])
+        xcs.append(x_c)
+        s[2:] = x_c, v_c
+        s = Phi @ s
+    assert np.max(np.abs(np.diff(xcs, prepend=0.0))) / T == pytest.approx(limit, rel=1e-9)
+    np.testing.assert_allclose(r.x_c, xcs, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(r.x, xs, rtol=0, atol=1e-9)
 
 
 def test_overshoot_and_settling_match_the_continuous_second_order_response(lesson):

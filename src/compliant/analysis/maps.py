@@ -9,14 +9,23 @@ every grid point:
   periodic loop of ``N`` samples, ``rho(monodromy)**(1/N)``, the radius per
   sample); stable iff ``rho < 1 - RADIUS_TOL``;
 - **continuous**: the largest real part ``alpha`` of the eigenvalues (1/s);
-  stable iff ``alpha < -ABSCISSA_RTOL * max|lambda|``.
+  the verdict of ``analyze``
+  (:func:`compliant.analysis.summary.continuous_stable`: every pole
+  ``Re s < -1e-12 max(1, |s|)``, the slow poles computed accurately by
+  :func:`~compliant.analysis.summary.continuous_poles`). The compiled pass
+  decides where ``alpha`` is further than ``ABSCISSA_RTOL * max|lambda|`` (plus
+  that margin) from zero; the other points get ``analyze``'s poles and verdict.
 
-Both tolerances sit above the rounding error of the eigenvalues (a backward
+The tolerances sit above the rounding error of the eigenvalues (a backward
 stable eigensolver on these balanced matrices, ``~1e-13`` relative to the
-largest eigenvalue; see :mod:`compliant.analysis.fastlinalg`), so marginal
-loops (an integrator, a free mass: an eigenvalue at exactly 1 or 0) count as
-not stable, and a stable point is only misjudged when its margin is below
-``1e-11`` (a decay time above ``1e11`` samples).
+largest eigenvalue; see :mod:`compliant.analysis.fastlinalg`; a double pole
+``~1e-8``), so marginal loops (an integrator, a free mass: an eigenvalue at
+exactly 1 or 0) count as not stable, and a sampled stable point is only
+misjudged when its margin is below ``1e-11`` (a decay time above ``1e11``
+samples). A continuous loop whose poles span many decades (a stiff contact on
+a light robot: ``1e15`` at the documented bounds) has a slow pole far below the
+fast one's rounding: the compiled pass cannot see its sign, ``analyze``'s
+route can.
 
 The grid is evaluated in chunks of stacked matrices, never point by point.
 Keys that change the loop's *structure* cannot vary inside one batch and
@@ -69,8 +78,10 @@ from compliant.models.plant import (
 
 #: Sampled loops: stable iff the spectral radius per sample is below ``1 - RADIUS_TOL``.
 RADIUS_TOL = 1e-11
-#: Continuous loops: stable iff ``max Re lambda < -ABSCISSA_RTOL * max |lambda|``.
-ABSCISSA_RTOL = 1e-11
+#: Continuous loops: the compiled eigenvalues decide where ``|max Re lambda|`` is
+#: above ``ABSCISSA_RTOL * max |lambda|`` (their rounding, a double pole's
+#: included) plus ``analyze``'s own margin; elsewhere ``analyze``'s poles do.
+ABSCISSA_RTOL = 1e-8
 #: Maps without the radius (``radius=False``): a point whose spectral radius per
 #: sample is within this of ``1 - RADIUS_TOL`` (or that the eigenvalue-free test
 #: cannot decide) gets its eigenvalues; the others only the flag.
@@ -461,9 +472,10 @@ class LoopExtremes:
         Samples per map (1 unless periodic).
     sampled : bool
     flag : ndarray of int8 or None
-        From ``loop_extremes(..., radius=False)``: 1 stable, 0 unstable by the
-        eigenvalue-free test (radius and abscissa NaN there), -1 where the
+        Sampled, from ``loop_extremes(..., radius=False)``: 1 stable, 0 unstable by
+        the eigenvalue-free test (radius and abscissa NaN there), -1 where the
         eigenvalues were computed instead. None when every point has them.
+        Continuous: the verdict of every point (1 stable, 0 not).
     """
 
     radius: np.ndarray
@@ -483,7 +495,7 @@ class LoopExtremes:
         if self.sampled:
             dense = self.radius_per_sample < 1.0 - RADIUS_TOL
         else:
-            dense = self.abscissa < -ABSCISSA_RTOL * self.radius
+            dense = self.abscissa < -ABSCISSA_RTOL * self.radius  # flag set: unused
         if self.flag is None:
             return dense
         return np.where(self.flag >= 0, self.flag == 1, dense)
@@ -602,9 +614,48 @@ def loop_extremes(
     if not ok.all():
         _lapack_fallback(pb, arch, sampled, contact, S, ok, rho, abscissa)
     period = len(schedule) if periodic else 1
+    if not sampled:
+        flag = _continuous_verdict(pb, arch, contact, S, rho, abscissa)
     return LoopExtremes(
-        rho.reshape(S), abscissa.reshape(S), period, sampled, flag.reshape(S) if fast else None
+        rho.reshape(S),
+        abscissa.reshape(S),
+        period,
+        sampled,
+        flag.reshape(S) if fast or not sampled else None,
     )
+
+
+def _continuous_verdict(
+    pb: ParameterBatch,
+    arch: Architecture,
+    contact: bool,
+    S: tuple[int, ...],
+    radius: np.ndarray,
+    abscissa: np.ndarray,
+) -> np.ndarray:
+    """``analyze``'s continuous verdict per point (flat int8); fixes ``abscissa`` where doubtful.
+
+    Where the compiled abscissa is within its rounding (``ABSCISSA_RTOL`` of the
+    largest pole) plus ``analyze``'s margin of zero, the point's loop is rebuilt
+    and its poles computed as ``analyze`` computes them.
+    """
+    from compliant.analysis.loops import closed_loop
+    from compliant.analysis.summary import STABILITY_RTOL, continuous_poles, continuous_stable
+
+    band = ABSCISSA_RTOL * radius
+    clear = abscissa < -(band + STABILITY_RTOL * np.maximum(1.0, radius))
+    flag = clear.astype(np.int8)
+    doubt = np.flatnonzero(~clear & ~(abscissa > band) & np.isfinite(abscissa))
+    if doubt.size:
+        sub = ParameterBatch(
+            pb.scenario,
+            {k: np.broadcast_to(v, S).reshape(-1)[doubt] for k, v in pb.overrides.items()},
+        )
+        A = closed_loop(sub, arch, sampled=False, contact=contact).A
+        poles = continuous_poles(np.broadcast_to(A, (doubt.size,) + A.shape[-2:]))
+        flag[doubt] = continuous_stable(poles)
+        abscissa[doubt] = poles.real.max(axis=-1) if poles.shape[-1] else -np.inf
+    return flag
 
 
 def _lapack_fallback(

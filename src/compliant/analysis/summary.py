@@ -114,6 +114,17 @@ def continuous_poles(A: np.ndarray) -> np.ndarray:
     return flat.reshape(lam.shape)
 
 
+def continuous_stable(poles: np.ndarray) -> np.ndarray:
+    """The continuous verdict on poles from :func:`continuous_poles`, ``(..., n) -> (...)``.
+
+    Stable iff every pole ``Re s < -STABILITY_RTOL max(1, |s|)``: each pole against
+    its own magnitude, so a slow pole is judged on its own accuracy, not on the
+    rounding of the fastest one (``analyze``, ``limits`` and the maps use this).
+    """
+    s = np.asarray(poles)
+    return np.all(s.real < -STABILITY_RTOL * np.maximum(1.0, np.abs(s)), axis=-1)
+
+
 def _pairs(values: np.ndarray) -> list[list[float]]:
     return [[float(v.real), float(v.imag)] for v in values]
 
@@ -267,7 +278,7 @@ def range_stability(pb: ParameterBatch, arch: Architecture, sampled: bool) -> Ra
     else:
         eig = continuous_poles(cl.A)
         worst = eig.real.max(axis=-1)
-        ok = np.all(eig.real < -STABILITY_RTOL * np.maximum(1.0, np.abs(eig)), axis=-1)
+        ok = continuous_stable(eig)
     i = np.unravel_index(int(np.argmax(worst)), worst.shape)
     k_range, d_range = _ranges(sc)
     return RangeStability(
@@ -494,7 +505,7 @@ def _continuous(pb: ParameterBatch, arch: Architecture) -> ContinuousAnalysis:
     return ContinuousAnalysis(
         system=cl.statespace(),
         poles=s,
-        stable=bool(np.all(s.real < -STABILITY_RTOL * np.maximum(1.0, np.abs(s)))),
+        stable=bool(continuous_stable(s)),
         max_real_part=top,
         dominant=dominant_mode(s),
         passivity=continuous_passivity(pb, arch),

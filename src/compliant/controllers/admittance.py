@@ -210,16 +210,16 @@ class Admittance(ControlArchitecture):
         self, pb: ParameterBatch, sample_time: np.ndarray | float | None
     ) -> tuple[tuple[Phase, ...], tuple[int, ...]]:
         law = admittance_law(pb, sample_time)
-        # The virtual spring's state is the commanded motion (x_c, v_c): the velocity
-        # limit clips both. The measured (ros2) spring's state is an offset from the
-        # reference: only v_c is clipped there (its rule, AdmittanceRule, has no limit).
-        virtual = pb.scenario.control.admittance_spring is AdmittanceSpring.VIRTUAL
+        # The velocity limit clips the commanded motion (x_c, v_c), the outputs 0 and 1,
+        # and moves the states 0 and 1 with them: the commanded motion itself for the
+        # virtual spring, the offset from the reference for the measured (ros2) one
+        # (whose rule, AdmittanceRule, has no limit of its own).
         phase = Phase(
             law,
             servo_map(pb, law.batch_shape),
             clip_output=1,
             clip_state=1,
-            clip_position_output=0 if virtual else None,
-            clip_position_state=0 if virtual else None,
+            clip_position_output=0,
+            clip_position_state=0,
         )
         return (phase,), (0,)

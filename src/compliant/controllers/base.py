@@ -7,9 +7,9 @@ fixed schedule). Each phase is a linear law ``q[k+1] = A q[k] + B m[k]``,
 :data:`~compliant.controllers.blocks.MEASUREMENTS`), a static output map
 ``w = E y`` to the hardware command, and two named nonlinear blocks the
 simulator applies and the linear analysis omits: the velocity limit of the
-commanded motion (the virtual velocity ``v_c`` clipped to the limit and the
-virtual position ``x_c`` moved by at most limit x ``T_s`` per sample, both
-written back into the states they came from) and the command force limit
+commanded motion (the commanded velocity ``v_c`` clipped to the limit and the
+commanded position ``x_c`` moved by at most limit x ``T_s`` per sample, the
+states they come from moved by what the clips took off) and the command force limit
 (torque hardware). Delay is timing, not law: the command
 computed at sample ``k`` acts over ``[t_{k+d}, t_{k+d+1})``.
 """
@@ -38,16 +38,18 @@ class Phase:
     output_map : ndarray, shape ``S + (n_w, n_y)``
         ``E`` in ``w = E y``.
     clip_output : int or None
-        Index in ``y`` of the virtual velocity ``v_c`` that the velocity limit
-        clips; the law's state ``clip_state`` equals that output after the update.
+        Index in ``y`` of the commanded velocity ``v_c`` that the velocity limit
+        clips to ``+-limit``.
     clip_state : int or None
-        Index of ``v_c`` in the law's state.
+        Index of the state ``v_c`` comes from: the output is that state after the
+        update plus an offset (zero for the virtual spring, ``v_d`` for the
+        measured one), and the clip moves the state by what it took off.
     clip_position_output : int or None
-        Index in ``y`` of the virtual position ``x_c``: the velocity limit keeps it
-        within limit x ``T_s`` of its previous value, the state
-        ``clip_position_state``, which equals it after the update.
+        Index in ``y`` of the commanded position ``x_c``: the velocity limit keeps it
+        within limit x ``T_s`` of the previous command.
     clip_position_state : int or None
-        Index of ``x_c`` in the law's state.
+        Index of the state ``x_c`` comes from (as ``clip_state``; offset ``x_d``
+        for the measured spring).
     """
 
     law: LinearBlock

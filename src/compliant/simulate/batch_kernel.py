@@ -284,7 +284,10 @@ class _Spec:
     mode_rows: tuple[
         tuple[int, int, int], ...
     ]  # (row of Cf, i, j): coefficient of the current mode
-    phases: tuple[tuple[Any, ...], ...]  # (A, B, C, D, E, clip_out, clip_state)
+    # (A, B, C, D, E, clip_out v, clip_state v, clip_out x, clip_state x, zero offset v,
+    # zero offset x)
+    phases: tuple[tuple[Any, ...], ...]
+    xoff: bool  # whether a lane row holds the commanded position's offset from its state
 
 
 @dataclass(frozen=True)
@@ -416,12 +419,33 @@ def plan(
         cx, cxs = int(cx_all[ph]), int(cxs_all[ph])
         A = mat("Ac", n_q, n_q)
         Bm = mat("Bc", n_q, 6)
-        for c in (cs, cxs):
-            if c >= 0:  # a clipped state is overwritten: its update is never used
+        # A clipped output whose state row is its own row of (C, D) in every variant
+        # (the virtual spring) has a zero offset: the kernel's state takes the clipped
+        # value itself, and the state's update is never used.
+        same = tuple(
+            c >= 0
+            and np.array_equal(arrays["Ac"][:, ph, c], arrays["Cc"][:, ph, o])
+            and np.array_equal(arrays["Bc"][:, ph, c], arrays["Dc"][:, ph, o])
+            for c, o in ((cs, co), (cxs, cx))
+        )
+        for c, z in zip((cs, cxs), same, strict=True):
+            if z:
                 A = A[:c] + ((None,) * n_q,) + A[c + 1 :]
                 Bm = Bm[:c] + ((None,) * 6,) + Bm[c + 1 :]
         phases.append(
-            (A, Bm, mat("Cc", n_y, n_q), mat("Dc", n_y, 6), mat("Ec", n_w, n_y), co, cs, cx, cxs)
+            (
+                A,
+                Bm,
+                mat("Cc", n_y, n_q),
+                mat("Dc", n_y, 6),
+                mat("Ec", n_w, n_y),
+                co,
+                cs,
+                cx,
+                cxs,
+                same[0],
+                same[1],
+            )
         )
     # The current-mode rows follow the per-lane rows read from CL.
     n_lane = len(cf.lane)
@@ -447,6 +471,7 @@ def plan(
         plant=tuple(tuple(r) for r in plant),
         mode_rows=mode_rows,
         phases=tuple(phases),
+        xoff=any(p[7] >= 0 and not p[10] for p in phases),
     )
     src, rows = _source(spec)
     module = _load(src)
@@ -505,6 +530,7 @@ def _source(sp: _Spec) -> tuple[str, int]:
 
     R_S, R_Q, R_REG = take(n_a), take(n_q), take(d * n_w)
     R_PC = take(4) if sp.pc else -1
+    R_XO = take() if sp.xoff else -1
     R_ST = {name: take() for name in _STATS}
     R_ACT, R_FL = take(), take()
     NS = nxt
@@ -534,7 +560,7 @@ def _source(sp: _Spec) -> tuple[str, int]:
         return out
 
     def body(ph: int) -> list[str]:
-        A, Bm, C, D, E, co, cs, cx, cxs = sp.phases[ph]
+        A, Bm, C, D, E, co, cs, cx, cxs, zv, zx = sp.phases[ph]
         o = [f"{sv[i]} = {s[i]}" for i in range(n_a - 1)]
         if sp.affine:
             o.append(f"one = {s[n_a - 1]}")
@@ -565,12 +591,17 @@ def _source(sp: _Spec) -> tuple[str, int]:
             terms += [_term(D[i][j], m[j]) for j in range(6) if D[i][j] is not None]
             o.append(f"y{i} = {_sum(terms)}")
         if co >= 0:
+            if not zv:
+                o.append(f"yv = y{co}")
             o.append(f"y{co} = {_clip(f'y{co}', par['VLIM'])}")
-        if cx >= 0:  # kernel: x_c within VLIM * T of its previous value
+        if cx >= 0:  # kernel: x_c within VLIM * T of its previous command
+            prev = f"q{cxs}" if zx else f"(q{cxs} + {at(R_XO)})"
+            if not zx:
+                o.append(f"yx = y{cx}")
             o += [
                 f"dlim = {par['VLIM']} * {par['T']}",
-                f"pxh = q{cxs} + dlim",
-                f"pxl = q{cxs} - dlim",
+                f"pxh = {prev} + dlim",
+                f"pxl = {prev} - dlim",
                 f"y{cx} = pxh if y{cx} > pxh else (pxl if y{cx} < pxl else y{cx})",
             ]
         for i in range(n_w):
@@ -579,15 +610,20 @@ def _source(sp: _Spec) -> tuple[str, int]:
             if sp.fcmd_clip:
                 o.append(f"w{i} = {_clip(f'w{i}', par['FCMD'])}")
         for i in range(n_q):
-            if i == cs:
+            if i == cs and zv:
                 o.append(f"{q[cs]} = y{co}")
                 continue
-            if i == cxs:
+            if i == cxs and zx:
                 o.append(f"{q[cxs]} = y{cx}")
                 continue
             terms = [_term(A[i][j], f"q{j}") for j in range(n_q) if A[i][j] is not None]
             terms += [_term(Bm[i][j], m[j]) for j in range(6) if Bm[i][j] is not None]
-            o.append(f"{q[i]} = {_sum(terms)}")
+            if i == cs:  # kernel: the state moved by what the clip took off
+                o.append(f"{q[cs]} = y{co} - (yv - ({_sum(terms)}))")
+            elif i == cxs:
+                o += [f"xo = yx - ({_sum(terms)})", f"{at(R_XO)} = xo", f"{q[cxs]} = y{cx} - xo"]
+            else:
+                o.append(f"{q[i]} = {_sum(terms)}")
         # Delay: the command of d samples ago is held from now on (shift register).
         for i in range(n_w):
             if d == 0:
@@ -1080,6 +1116,11 @@ def initial_rows(pl: Plan, arrays: dict[str, np.ndarray], sl: slice) -> np.ndarr
     if sp.pc:
         S0[r + 2] = p0[:, 0]  # energy, u, x (at rest at x0), v
         r += 4
+    if sp.xoff:
+        # kernel._run_one: the idle command (the initial position) less the state.
+        cxs = next(int(c) for c in arrays["clip_state"][:, 1] if c >= 0)
+        S0[r] = arrays["par"][sl, kernel.P_X0] - q0[:, cxs]
+        r += 1
     for v in _STATS_INIT:
         S0[r] = v
         r += 1

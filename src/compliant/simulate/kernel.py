@@ -9,9 +9,11 @@ Numba-compiled; pure numerics. Per variant ``b`` and sample ``k``:
    deficit, a damping force ``phi = -alpha v_hat`` is added to ``f`` (the law
    measures it) and, in step 4, to the applied command (the actuator applies it);
 3. the scheduled phase's law: ``y = C q + D m``; the velocity limit: clip the
-   virtual velocity ``v_c`` to the limit and keep the virtual position ``x_c``
+   commanded velocity ``v_c`` to the limit and keep the commanded position ``x_c``
    within limit x ``T_s`` of its previous value; command ``w = E y``; torque
-   command limit; ``q <- A q + B m`` (the clipped ``x_c, v_c`` written back);
+   command limit; ``q <- A q + B m``, and each clipped output's state moved by
+   what the clip took off (the state is the output less an offset: zero for the
+   virtual spring, the reference for the measured one);
 4. delay line: the command computed ``d`` samples ago becomes the held input;
 5. advance the plant exactly over ``[t_k, t_{k+1})`` in its current mode,
    locating each mode switch (contact onset/release, servo saturation) by
@@ -386,6 +388,13 @@ def _run_one(
     x_pc = p0[0]
     v_pc = 0.0
     xd_pc = refs[0, 1]
+    # Offset of the commanded position from its state: before the first sample the
+    # command is the idle one, the robot's initial position.
+    xoff = 0.0
+    for ph in range(clip_state.shape[0]):
+        if clip_state[ph, 1] >= 0:
+            xoff = par[P_X0] - q0[clip_state[ph, 1]]
+            break
     for k in range(N):
         x = s[0]
         v = s[1]
@@ -430,16 +439,21 @@ def _run_one(
                 acc += Dc[b, ph, i, j] * m[j]
             y[i] = acc
         co = clip_out[ph, 0]
+        yv = 0.0
         if co >= 0:
+            yv = y[co]
             if y[co] > par[P_VLIM]:
                 y[co] = par[P_VLIM]
             elif y[co] < -par[P_VLIM]:
                 y[co] = -par[P_VLIM]
         cx = clip_out[ph, 1]
+        yx = 0.0
         if cx >= 0:
+            # The previous commanded position: the state plus its offset then.
+            yx = y[cx]
             dlim = par[P_VLIM] * par[P_T]
-            pxh = q[clip_state[ph, 1]] + dlim
-            pxl = q[clip_state[ph, 1]] - dlim
+            pxh = (q[clip_state[ph, 1]] + xoff) + dlim
+            pxl = (q[clip_state[ph, 1]] + xoff) - dlim
             if y[cx] > pxh:
                 y[cx] = pxh
             elif y[cx] < pxl:
@@ -462,12 +476,16 @@ def _run_one(
             for j in range(6):
                 acc += Bc[b, ph, i, j] * m[j]
             qn[i] = acc
+        # The clipped outputs are their states plus an offset (zero for the virtual
+        # spring, the reference for the measured one): the states take the clipped
+        # values less that offset, so the law goes on from what it commanded.
         cs = clip_state[ph, 0]
         if cs >= 0:
-            qn[cs] = y[co]
+            qn[cs] = y[co] - (yv - qn[cs])
         cxs = clip_state[ph, 1]
         if cxs >= 0:
-            qn[cxs] = y[cx]
+            xoff = yx - qn[cxs]
+            qn[cxs] = y[cx] - xoff
         for i in range(n_q):
             q[i] = qn[i]
         # The command computed d samples ago is applied now.
