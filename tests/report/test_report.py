@@ -180,8 +180,9 @@ def test_every_section_and_figure_is_there(report_page, choice_json):
         text,
     )
     assert '<code>sample_time</code><span class="sym">T_s</span>' in text
-    # The hybrid's rendered impedance is labelled as its averaged continuous model.
-    assert "averaged continuous model" in text
+    # The hybrid's continuous curve is its T_s -> 0 limit, never an average of the laws.
+    assert "T_s -&gt; 0 limit of its sampled loop, the impedance law" in text
+    assert "averaged" not in text
 
 
 def test_verdict_is_the_recommendation_of_choose(report_page, choice_json):

@@ -204,17 +204,23 @@ def closed_loop(
 
 
 def port_model(
-    pb: ParameterBatch, arch: Architecture | str, *, sampled: bool = True
+    pb: ParameterBatch,
+    arch: Architecture | str,
+    *,
+    sampled: bool = True,
+    phase: int | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The robot alone (free space) with the port force as input: ``f_ext -> v``.
 
     Returns ``(A, B, C, D)`` of the port admittance ``Y_r = V / F_ext``:
     continuous, or sampled with ``f_ext`` held over each sample (the robot's
     response at the sample instants to a force that is constant between them).
+    A periodic (sampled) controller needs ``phase``: the map of one sample in
+    that phase.
     """
     arch = Architecture(arch)
     ctrl = architecture(arch).controller(pb, sampled=sampled)
-    if len(ctrl.phases) > 1 and sampled:
+    if len(ctrl.phases) > 1 and sampled and phase is None:
         raise ValueError("port_model of a periodic controller is not time-invariant")
     structure = plant_structure(pb.scenario)
     par = plant_parameters(pb)
@@ -228,7 +234,7 @@ def port_model(
     ef[..., 2, 0] = 1.0
     Bin = np.concatenate([Bp[..., :n_w], Bf], -1)
     Phi, G = zoh_discretize(Ap, Bin, pb.get("control.sample_time")) if sampled else (Ap, Bin)
-    Acl, Bcl, _, _ = _assemble(Phi, G[..., :n_w], G[..., n_w:], ctrl, 0, Mp, ef, S)
+    Acl, Bcl, _, _ = _assemble(Phi, G[..., :n_w], G[..., n_w:], ctrl, phase or 0, Mp, ef, S)
     Ccl = np.zeros(S + (1, Acl.shape[-1]))
     Ccl[..., 0, 1] = 1.0
     return Acl, Bcl, Ccl, np.zeros(S + (1, 1))

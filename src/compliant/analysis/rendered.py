@@ -7,10 +7,22 @@ environment), built from the very matrices the simulator runs. The target is
 ``Z_d(s) = M_d s + D_d + K_d / s``.
 
 - **continuous** (ideal controller): ``Z_r(jw) = 1 / Y_r(jw)``;
-- **sampled**: the port force held over each sample, the velocity sampled at
-  the instants: ``Z_r(w) = 1 / Y_r(e^{jwT_s})`` for ``0 < w <= pi / T_s``. It
-  contains the half-sample lag of the hold, so its phase drifts from the
-  continuous one as ``w T_s / 2`` even for an ideal law.
+- **sampled**: the port force held over each sample, the mean velocity over
+  the sample as its power pair: ``Z_r(w) = 1 / Y_r(e^{jwT_s})`` for
+  ``0 < w <= pi / T_s``. It contains the half-sample lag of the hold, so its
+  phase drifts from the continuous one as ``w T_s / 2`` even for an ideal law.
+- **sampled, periodic** (the hybrid, ``P = control.hybrid_period`` samples per
+  period): the same pair, driven by the held sinusoidal force
+  ``f_k = F e^{jw k T_s}``. The port's response is not a sinusoid: it holds the
+  harmonics ``w + 2 pi m / (P T_s)``. ``Y_r(w)`` is its fundamental, the
+  zero-shift term of the harmonic transfer function (Wereley and Hall 1990),
+  computed exactly from the port lifted over one period (:func:`lifted_energy_port`):
+  ``Y_r(w) = (1/P) phi^H G(e^{jwPT_s}) phi`` with ``phi_i = e^{jw i T_s}``; a
+  sinusoidal force in a stationary periodic loop gives that mean velocity
+  fundamental at steady state. ``Z_r = 1 / Y_r``. It equals the time-invariant
+  ``1 / Y_r(e^{jwT_s})`` when every phase is the same law. (The force, not the
+  motion, is the input, as for the other architectures: for a periodic port the
+  fundamental of the force a sinusoidal *motion* needs is not ``1 / Y_r``.)
 
 Figures of merit (:class:`RenderedImpedance`):
 
@@ -46,6 +58,7 @@ import numpy as np
 from compliant._lazy import deferred
 from compliant.analysis.loops import port_model
 from compliant.analysis.port import energy_port
+from compliant.controllers.base import architecture
 from compliant.models.batch import ParameterBatch
 from compliant.models.parameters import Architecture, Scenario
 
@@ -60,6 +73,8 @@ __all__ = [
     "RenderedImpedance",
     "port_system",
     "port_admittance",
+    "LiftedEnergyPort",
+    "lifted_energy_port",
     "target_impedance",
     "frequency_grid",
     "rendered_impedance",
@@ -156,6 +171,10 @@ def port_system(
     """
     arch = Architecture(arch)
     if sampled:
+        if _periodic(pb, arch):
+            raise ValueError(
+                "a periodic port has no time-invariant state space: see lifted_energy_port"
+            )
         A, B, C, D = energy_port(pb, arch)
         dt = float(pb.get("control.sample_time"))
         return control.ss(A, B, C, D, dt=dt, inputs=["f_ext"], outputs=["v_mean"])
@@ -186,14 +205,88 @@ def _response(
     return (C @ x)[:, 0, 0] + D[0, 0]
 
 
+def _periodic(pb: ParameterBatch, arch: Architecture) -> bool:
+    return len(architecture(arch).controller(pb, sampled=True).schedule) > 1
+
+
+@dataclass(frozen=True)
+class LiftedEnergyPort:
+    """The held-force port lifted over one period of ``P`` samples (unbatched).
+
+    ``X+ = A X + B f``, ``v = C X + D f``: ``f`` the ``P`` held forces of one
+    period (N), ``v`` the ``P`` mean velocities ``(x[k+1] - x[k]) / T_s`` (m/s),
+    ``X`` the loop state at the start of the period (the schedule's first sample).
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    sample_time: float
+
+    @property
+    def period(self) -> int:
+        return int(self.B.shape[-1])
+
+    def fundamental(self, omega: np.ndarray) -> np.ndarray:
+        """``Y_r(w) = (1/P) phi^H G(e^{jwPT_s}) phi`` (m/(N s)) at ``omega`` (rad/s)."""
+        w = np.asarray(omega, float)
+        P, T, n = self.period, self.sample_time, self.A.shape[-1]
+        z = np.exp(1j * w * P * T)
+        M = z[:, None, None] * np.eye(n) - self.A
+        with np.errstate(all="ignore"):
+            try:
+                X = np.linalg.solve(M, np.broadcast_to(self.B.astype(complex), (w.size, n, P)))
+            except np.linalg.LinAlgError:
+                X = np.full((w.size, n, P), np.nan, complex)
+            G = self.C @ X + self.D
+            phi = np.exp(1j * np.outer(w * T, np.arange(P)))
+            return np.einsum("fi,fij,fj->f", np.conj(phi), G, phi) / P
+
+
+def lifted_energy_port(pb: ParameterBatch, arch: Architecture | str) -> LiftedEnergyPort:
+    """The sampled port of :func:`port_system` lifted over the controller's period.
+
+    One sample in phase ``s[i]`` of the schedule maps ``X -> A_i X + B_i f_i``
+    with mean velocity ``C_i X + D_i f_i`` (:func:`energy_port` of that phase);
+    the period composes them in schedule order. A time-invariant law has ``P = 1``.
+    """
+    arch = Architecture(arch)
+    if pb.shape:
+        raise ValueError("lifted_energy_port needs one unbatched scenario")
+    ctrl = architecture(arch).controller(pb, sampled=True)
+    T = float(pb.get("control.sample_time"))
+    maps = {}
+    for ph in set(ctrl.schedule):
+        A, B, _, _ = port_model(pb, arch, sampled=True, phase=ph)
+        e0 = np.zeros(A.shape[-1])
+        e0[0] = 1.0
+        maps[ph] = (A, B[:, 0], (A[0] - e0) / T, B[0, 0] / T)
+    P = len(ctrl.schedule)
+    n = maps[ctrl.schedule[0]][0].shape[-1]
+    AL, BL = np.eye(n), np.zeros((n, P))
+    CL, DL = np.zeros((P, n)), np.zeros((P, P))
+    for i, ph in enumerate(ctrl.schedule):
+        A, b, c, d = maps[ph]
+        CL[i], DL[i] = c @ AL, c @ BL
+        DL[i, i] += d
+        AL, BL = A @ AL, A @ BL
+        BL[:, i] += b
+    return LiftedEnergyPort(AL, BL, CL, DL, T)
+
+
 def port_admittance(
     pb: ParameterBatch, arch: Architecture | str, omega: np.ndarray, *, sampled: bool
 ) -> np.ndarray:
     """``Y_r`` at ``omega`` (rad/s): ``Y_r(jw)``, or ``Y_r(e^{jwT_s})`` when sampled
-    (mean velocity over the sample per held force; see :func:`port_system`)."""
+    (mean velocity over the sample per held force; see :func:`port_system`); a
+    periodic sampled port gives the fundamental of its harmonic response
+    (:meth:`LiftedEnergyPort.fundamental`)."""
     arch = Architecture(arch)
-    A, B, C, D = energy_port(pb, arch) if sampled else port_model(pb, arch, sampled=False)
     w = np.asarray(omega, float)
+    if sampled and _periodic(pb, arch):
+        return lifted_energy_port(pb, arch).fundamental(w)
+    A, B, C, D = energy_port(pb, arch) if sampled else port_model(pb, arch, sampled=False)
     if sampled:
         points = np.exp(1j * w * float(pb.get("control.sample_time")))
     else:
@@ -292,7 +385,9 @@ def rendered_impedance(
     pb : ParameterBatch
         Unbatched scenario.
     arch : Architecture
-        A time-invariant architecture (one phase).
+        Any architecture; a periodic one (the hybrid) sampled gives the
+        fundamental of its harmonic response (module notes), continuous its
+        ``T_s -> 0`` limit.
     sampled : bool
         Sampled-data port (force held) instead of the ideal continuous one.
     omega : ndarray, optional

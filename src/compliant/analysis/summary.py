@@ -4,7 +4,8 @@ For every architecture (an :class:`~compliant.models.parameters.Architecture`
 member; the hybrid only when ``control.hybrid_duty`` is set) the analysis
 reads the same law definitions the simulator runs and reports:
 
-- the **continuous** closed loop in contact (ideal controller): poles, the
+- the **continuous** closed loop in contact (ideal controller; for the hybrid,
+  the ``T_s -> 0`` limit of its sampled loop, the impedance law): poles, the
   ``stable`` verdict (every pole in ``Re s < 0``), the dominant mode, stability
   over the environment's stiffness and damping ranges, continuous port
   passivity (:func:`compliant.analysis.port.continuous_passivity`) and the
@@ -15,7 +16,8 @@ reads the same law definitions the simulator runs and reports:
   per-sample spectral radius is then ``rho**(1/N)``), ``stable`` (radius
   below 1), the dominant mode through ``s = ln(z) / (N T_s)``, sampled port
   passivity with the method that gave it
-  (:func:`compliant.analysis.port.sampled_passivity`);
+  (:func:`compliant.analysis.port.sampled_passivity`) and the sampled rendered
+  impedance (a periodic loop's from its harmonic response);
 - the closed-form **steady state** (:mod:`compliant.analysis.steady`);
 - the lesson's **tuning figures**: ``zeta``, ``omega_n``, ``omega_n T_s``, the
   explicit-Euler limit on ``omega_n T_s``
@@ -42,6 +44,7 @@ from compliant.analysis.port import PortPassivity, continuous_passivity, sampled
 from compliant.analysis.rendered import RenderedImpedance, rendered_impedance
 from compliant.analysis.steady import SteadyState, steady_state
 from compliant.controllers.base import architecture as law_of
+from compliant.controllers.hybrid import limit_sentence
 from compliant.models.batch import ParameterBatch
 from compliant.models.parameters import Architecture, Scenario
 
@@ -70,6 +73,9 @@ __all__ = [
 #: (each pole against its own magnitude, computed accurately by :func:`continuous_poles`)
 #: and ``rho < 1 - STABILITY_RTOL`` (a pole on the boundary is not asymptotically stable).
 STABILITY_RTOL = 1e-12
+
+#: What a continuous loop is, for a time-invariant law.
+IDEAL = "ideal controller: the law in continuous time, no sampling, no delay"
 
 #: Points of the environment-range grid (stiffness x damping).
 RANGE_POINTS = (41, 5)
@@ -308,6 +314,10 @@ class ContinuousAnalysis:
     passivity : PortPassivity
     range : RangeStability
     rendered : RenderedImpedance
+    model : str
+        What the continuous loop is: the ideal controller, or for the hybrid the
+        ``T_s -> 0`` limit of its sampled loop (the impedance law; see
+        :func:`compliant.controllers.hybrid.limit_sentence`).
     """
 
     system: control.StateSpace
@@ -318,9 +328,11 @@ class ContinuousAnalysis:
     passivity: PortPassivity
     range: RangeStability
     rendered: RenderedImpedance
+    model: str = IDEAL
 
     def to_dict(self) -> dict[str, Any]:
         return {
+            "model": self.model,
             "poles": _pairs(self.poles),
             "stable": self.stable,
             "max_real_part": self.max_real_part,
@@ -356,7 +368,8 @@ class SampledAnalysis:
     passivity_note : str
     range : RangeStability
     rendered : RenderedImpedance or None
-        Force held over each sample; None for a periodic loop.
+        Force held over each sample (a periodic loop: the fundamental of its
+        harmonic response, :mod:`compliant.analysis.rendered`).
     """
 
     system: control.StateSpace | None
@@ -511,6 +524,7 @@ def _continuous(pb: ParameterBatch, arch: Architecture) -> ContinuousAnalysis:
         passivity=continuous_passivity(pb, arch),
         range=range_stability(pb, arch, sampled=False),
         rendered=rendered_impedance(pb, arch, sampled=False),
+        model=limit_sentence(pb.scenario) if arch is Architecture.HYBRID else IDEAL,
     )
 
 
@@ -537,7 +551,7 @@ def _sampled(pb: ParameterBatch, arch: Architecture) -> SampledAnalysis:
         passivity=passivity,
         passivity_note=note,
         range=range_stability(pb, arch, sampled=True),
-        rendered=None if periodic else rendered_impedance(pb, arch, sampled=True),
+        rendered=rendered_impedance(pb, arch, sampled=True),
     )
 
 

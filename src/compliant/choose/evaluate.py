@@ -414,11 +414,7 @@ def evaluate(
     cont = None if periodic or not passivity else bool(continuous_passivity(pb, arch).passive)
     gain = noise_gain(sc, arch)
     wn = omega_n(sc, arch)
-    rend = (
-        rendered_impedance(pb, arch, sampled=not periodic)
-        if not periodic
-        else rendered_impedance(pb, arch, sampled=False)
-    )
+    rend = rendered_impedance(pb, arch, sampled=True)
     ss = steady_state(sc, arch)
     runs: tuple[ContactRun, ...] = ()
     if simulate_runs:

@@ -77,12 +77,16 @@ def _stability_table(name: str, data: dict[str, Any]) -> Table:
 
 
 def _rendering_table(name: str, data: dict[str, Any]) -> Table:
-    t = Table(title=f"{esc(name)}: rendered impedance Z_r (continuous) and steady state")
+    t = Table(
+        title=f"{esc(name)}: rendered impedance Z_r (continuous, and M_app of the sampled "
+        "port) and steady state"
+    )
     for col in (
         "architecture",
         "band within 10%/10° of Z_d (rad/s)",
         "K_lf (N/m)",
         "M_app (kg)",
+        "sampled M_app (kg)",
         "x_ss (m)",
         "f_ext,ss (N)",
         "K_eff (N/m)",
@@ -90,14 +94,16 @@ def _rendering_table(name: str, data: dict[str, Any]) -> Table:
         t.add_column(col)
     for arch, d in data.items():
         if not d["feasible"]:
-            t.add_row(arch, "not feasible", *["-"] * 5)
+            t.add_row(arch, "not feasible", *["-"] * 6)
             continue
         r, ss = d["continuous"]["rendered"], d["steady_state"]
+        rs = d["sampled"]["rendered"]
         t.add_row(
             arch,
             _band(r["band"]),
             _num(r["low_frequency_stiffness"], ".6g"),
             _num(r["apparent_mass"], ".4g"),
+            _num(rs["apparent_mass"] if rs else None, ".4g"),
             _num(ss["position"], ".6g"),
             _num(ss["force"], ".6g"),
             _num(ss["stiffness"], ".6g"),
@@ -106,12 +112,21 @@ def _rendering_table(name: str, data: dict[str, Any]) -> Table:
 
 
 def _notes(data: dict[str, Any]) -> list[str]:
+    from compliant.analysis.summary import IDEAL
+
     lines: list[str] = []
     for arch, d in data.items():
         if not d["feasible"]:
             lines.append(f"{arch}: not feasible: {d['reason']}")
             continue
         tu = d["tuning"]
+        if d["continuous"]["model"] != IDEAL:
+            lines.append(f"{arch}: continuous columns: {d['continuous']['model']}")
+        if arch == "hybrid" and d["sampled"]["rendered"]:
+            lines.append(
+                f"{arch}: sampled M_app from the fundamental of the periodic port's response "
+                "to a held sinusoidal force (harmonic transfer function, zero-shift term)"
+            )
         lines.append(
             f"{arch}: continuous passivity by {d['continuous']['passivity']['method']}; "
             f"sampled by {d['sampled']['passivity']['method'] or 'no test'}"

@@ -17,11 +17,16 @@ admittance controller, with ``n = 0`` exactly the impedance controller.
 The loop is periodic: its exact stability is the spectral radius of the
 monodromy matrix (the product of the per-sample maps over one period).
 
-There is no exact continuous-time equivalent of the switching. The
-*continuous* hybrid used by the ideal-controller analysis is its state-space
-average: the virtual dynamics run continuously and the actuator force is the
-duty-weighted mean ``u = d u_adm + (1 - d) u_imp``, ``d = n / N`` (exact at
-``d = 0`` and ``d = 1``); the sampled monodromy is the verdict.
+The *continuous* hybrid (ideal controller, no sampling) is the sampled hybrid's
+limit as ``T_s -> 0`` (:func:`continuous_limit`): with at least one impedance
+sample per period (``n < N``), the impedance law. Each impedance sample resets
+the virtual state to the tracking state, for which the admittance's servo
+outputs the impedance force; the admittance phase that follows lasts
+``n T_s -> 0``, over which the virtual state, the robot and therefore the servo
+force move by ``O(T_s)``, so the command tends to the impedance command at every
+instant. With ``n = N`` there is no impedance sample and the limit is the
+admittance law. (The sampled hybrid's dominant poles approach that limit as
+``O(T_s)``: ``tests/controllers/test_hybrid_limit.py``.)
 """
 
 from __future__ import annotations
@@ -31,9 +36,9 @@ import numpy as np
 from compliant.controllers.admittance import OUTPUTS, admittance_law
 from compliant.controllers.base import ControlArchitecture, Phase, register
 from compliant.controllers.blocks import LinearBlock
-from compliant.controllers.impedance import impedance_gains
+from compliant.controllers.impedance import Impedance, impedance_gains
 from compliant.models.batch import ParameterBatch
-from compliant.models.parameters import Architecture
+from compliant.models.parameters import Architecture, Scenario
 
 #: Both phases output these, so that they share one state and one output map shape.
 HYBRID_OUTPUTS = (*OUTPUTS, "u_imp")
@@ -46,6 +51,30 @@ def schedule(period: int, admittance_samples: int) -> tuple[int, ...]:
     return (ADMITTANCE_PHASE,) * admittance_samples + (IMPEDANCE_PHASE,) * (
         period - admittance_samples
     )
+
+
+def continuous_limit(scenario: Scenario) -> Architecture:
+    """The law the sampled hybrid tends to as ``T_s -> 0`` (see the module notes).
+
+    The impedance law while a period holds an impedance sample (``n < N``),
+    the admittance law when every sample is admittance (``n = N``).
+    """
+    c = scenario.control
+    if c.hybrid_admittance_samples >= c.hybrid_period:
+        return Architecture.ADMITTANCE
+    return Architecture.IMPEDANCE
+
+
+def limit_sentence(scenario: Scenario) -> str:
+    """One line naming the hybrid's continuous model: its ``T_s -> 0`` limit."""
+    law = continuous_limit(scenario)
+    why = (
+        "every sample of the period is admittance"
+        if law is Architecture.ADMITTANCE
+        else "each impedance sample resets the admittance's virtual state to the robot, "
+        "and the admittance phase, n T_s long, vanishes"
+    )
+    return f"T_s -> 0 limit of the sampled hybrid: the {law.value} law ({why})"
 
 
 def _with_row(blk: LinearBlock, C_row: np.ndarray, D_row: np.ndarray) -> LinearBlock:
@@ -129,9 +158,10 @@ class Hybrid(ControlArchitecture):
         E_imp[..., 0, 4] = 1.0
         ctl = pb.scenario.control
         if sample_time is None:
-            d = ctl.hybrid_admittance_samples / ctl.hybrid_period
-            averaged = _with_row(adm, np.zeros(S + (1, n_q)), gains[..., None, :])
-            return (Phase(averaged, d * E_adm + (1.0 - d) * E_imp, 1, 1),), (0,)
+            # The T_s -> 0 limit (module notes), not an average of the two laws.
+            if continuous_limit(pb.scenario) is Architecture.IMPEDANCE:
+                return Impedance().phases(pb, None)
+            return (Phase(adm_phase, E_adm, 1, 1, 0, 0),), (0,)
         sched = schedule(ctl.hybrid_period, ctl.hybrid_admittance_samples)
         return (
             Phase(imp_phase, E_imp),

@@ -10,7 +10,8 @@ for each architecture the hardware can run, with its **tuned** parameters
   :func:`compliant.choose.evaluate.evaluate` simulates them);
 - the linear analysis (:func:`compliant.analysis.summary.analyze_architecture`):
   poles, eigenvalues, rendered impedance (continuous and sampled; for the
-  hybrid only its averaged continuous model);
+  hybrid, continuous is the ``T_s -> 0`` limit of its sampled loop, the
+  impedance law, and sampled the fundamental of its periodic harmonic response);
 - the stability map over environment stiffness x sample time
   (:func:`compliant.analysis.maps.stability_map`), log axes a decade beyond the
   stiffness range and a decade either side of ``T_s``. The port's passivity does

@@ -469,9 +469,10 @@ def _impedance(data: ReportData, figs: _Figures) -> str:
         "impedance",
         lambda: rf.impedance_figure(parts, data.scenario),
         "Port impedance Z_r = F_ext / V of the robot alone (free space) against the target "
-        "Z_d = M_d s + D_d + K_d / s. The hybrid's continuous curve is its averaged model (the "
-        "duty-weighted mean of the two laws); its sampled loop is periodic and has no "
-        "time-invariant Z_r.",
+        "Z_d = M_d s + D_d + K_d / s. The hybrid's continuous curve is the T_s -> 0 limit of "
+        "its sampled loop, the impedance law; its sampled curve is the fundamental of the "
+        "periodic port's response to a held sinusoidal force (the zero-shift term of its "
+        "harmonic transfer function).",
     )
     rows = []
     t0 = data.scenario.target
@@ -490,6 +491,7 @@ def _impedance(data: ReportData, figs: _Figures) -> str:
             [
                 _arch(p.architecture),
                 _td_num(None if cont is None else cont.apparent_mass, ".4g"),
+                _td_num(None if samp is None else samp.apparent_mass, ".4g"),
                 _td_num(t0.mass, ".4g"),
                 _td_num(tt.mass, ".4g"),
                 _td_num(None if cont is None else cont.low_frequency_stiffness, ".4g"),
@@ -504,7 +506,8 @@ def _impedance(data: ReportData, figs: _Figures) -> str:
         + _table(
             [
                 "architecture",
-                "apparent mass (kg)",
+                "apparent mass, continuous (kg)",
+                "apparent mass, sampled (kg)",
                 "requested M_d (kg)",
                 "tuned M_d (kg)",
                 "low-frequency stiffness (N/m)",

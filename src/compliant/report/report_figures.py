@@ -386,7 +386,7 @@ def impedance_figure(parts: Sequence[ArchitectureReport], requested: Scenario) -
                         label="tuned Z_d",
                     )
                 what = (
-                    "averaged continuous model"
+                    "T_s -> 0 limit (impedance law)"
                     if p.architecture is Architecture.HYBRID
                     else "continuous"
                 )
@@ -397,24 +397,24 @@ def impedance_figure(parts: Sequence[ArchitectureReport], requested: Scenario) -
                 if cont.band is not None:
                     ax_m.axvspan(*cont.band, color=c, alpha=0.08, lw=0)
             if samp is not None:
-                ax_m.loglog(
-                    samp.omega, np.abs(samp.Z), color=c, lw=1.0, ls="--", label="Z_r, sampled"
+                sname = (
+                    "Z_r, sampled (harmonic)"
+                    if p.architecture is Architecture.HYBRID
+                    else "Z_r, sampled"
                 )
+                ax_m.loglog(samp.omega, np.abs(samp.Z), color=c, lw=1.0, ls="--", label=sname)
                 ax_p.semilogx(
                     samp.omega,
                     np.degrees(np.angle(samp.Z)),
                     color=c,
                     lw=1.0,
                     ls="--",
-                    label="Z_r, sampled",
+                    label=sname,
                 )
             nyq = math.pi / p.scenario.control.sample_time
             for ax in (ax_m, ax_p):
                 ax.axvline(nyq, color="#555555", lw=0.8, ls=":")
-            ax_m.set_title(
-                name
-                + ("" if samp is not None or a.sampled is None else " (periodic: no sampled Z_r)")
-            )
+            ax_m.set_title(name)
             ax_p.set_ylim(-180.0, 180.0)
             ax_p.set_yticks(np.arange(-180.0, 181.0, 90.0))
             ax_p.set_xlabel("frequency omega (rad/s); dotted: pi/T_s")
