@@ -171,7 +171,7 @@ def test_measured_velocity_needs_damping_growing_with_the_substeps(lesson):
 
 
 def simulate_port_energy(
-    sc: Scenario, law: str, V: np.ndarray, fractions: np.ndarray | None = None
+    sc: Scenario, law: str, V: np.ndarray, fractions: np.ndarray | None = None, x0: float = 0.0
 ) -> np.ndarray:
     """Energy into the port, ``integral (f_ext - M_r v') v dt``, at every sample (J).
 
@@ -179,7 +179,8 @@ def simulate_port_energy(
     ``fractions[i] T_s``, uniform by default) of sample ``k``; the
     controller reads at ``t_k^-`` (position, the last sub-step velocity, the
     force ``D_r v + K_r x - u``) and its command acts from ``t_k`` after the
-    delay. Written from physics.md section 1, not from the package.
+    delay. Written from physics.md section 1, not from the package. The robot
+    rests at ``x0`` before the motion starts (the virtual state there too).
     """
     r, c, t = sc.robot, sc.control, sc.target
     T, d, N = c.sample_time, c.delay_steps, V.shape[1]
@@ -191,8 +192,9 @@ def simulate_port_energy(
     Mv = np.array([[0, 1, 0], [-t.stiffness / t.mass, -t.damping / t.mass, 1 / t.mass], [0, 0, 0]])
     E3 = scipy.linalg.expm(Mv * T)
     Phi, Gam = E3[:2, :2], E3[:2, 2]
-    x = x_prev = v_last = u = f_hat = 0.0
-    zc = np.zeros(2)
+    x = x_prev = x0
+    v_last = u = f_hat = 0.0
+    zc = np.array([x0, 0.0])
     w_prev = np.zeros(2)
     queue = [np.zeros(2)] * d
     E = 0.0
@@ -205,11 +207,27 @@ def simulate_port_energy(
         f = Dr * v_last + Kr * x - u_before
         f_hat = a_f * f_hat + (1 - a_f) * f
         v_hat = v_last if c.velocity_estimate.value == "measured" else (x - x_prev) / T
-        if law == "pd":
+        adm_phase = law != "hybrid" or k % c.hybrid_period < round(c.hybrid_duty * c.hybrid_period)
+        if law == "pd" or (law == "hybrid" and not adm_phase):
             cmd = np.array([-t.stiffness * x - t.damping * v_hat, 0.0])
+            # Hybrid (Ott et al. 2010), impedance sample: the virtual state tracks
+            # the robot, offset so that the admittance's servo would give this force.
+            zc = np.array([x + cmd[0] / Kp, v_hat])
+        elif law == "inertia":
+            # Inertia shaping (physics.md section 2, item 5), references 0.
+            g = r.mass / t.mass
+            cmd = np.array(
+                [
+                    g * (-t.stiffness * x - t.damping * v_hat)
+                    + (g - 1) * f_hat
+                    + Dr * v_hat
+                    + Kr * x,
+                    0.0,
+                ]
+            )
         else:
             zc = Phi @ zc + Gam * f_hat
-            if law == "admittance-torque":
+            if law in ("admittance-torque", "hybrid"):
                 cmd = np.array([Kp * (zc[0] - x) + Kv * (zc[1] - v_hat), 0.0])
             else:
                 cmd = zc.copy()
@@ -269,22 +287,104 @@ SCENARIOS = {
 }
 
 
+SCENARIOS.update(
+    {
+        "inertia shaping, M_r / 2 < M_d < M_r": (
+            {"control.force_feedback": True, "target.mass": 3.0, "robot.damping": 20.0},
+            "impedance",
+            "inertia",
+        ),
+        "inertia shaping, M_d > M_r, 1 kHz loop": (
+            {
+                "control.force_feedback": True,
+                "target.mass": 12.0,
+                "robot.torque_loop.bandwidth_hz": 1000.0,
+            },
+            "impedance",
+            "inertia",
+        ),
+        "hybrid (Ott et al. 2010)": ("hybrid_unified.toml", "hybrid", "hybrid"),
+        "hybrid, period 4, duty 0.25, 500 Hz loop": (
+            (
+                "hybrid_unified.toml",
+                {
+                    "control.hybrid_period": 4,
+                    "control.hybrid_duty": 0.25,
+                    "robot.torque_loop.bandwidth_hz": 500.0,
+                },
+            ),
+            "hybrid",
+            "hybrid",
+        ),
+    }
+)
+
+
+def _scenario(lesson: Scenario, changes) -> Scenario:
+    if isinstance(changes, str):
+        return load(EXAMPLES / changes)
+    if isinstance(changes, tuple):
+        return load(EXAMPLES / changes[0]).replace(**changes[1])
+    return lesson.replace(**changes)
+
+
 @pytest.mark.parametrize("name", list(SCENARIOS))
 def test_every_not_passive_has_a_witness_that_extracts_energy(lesson, name):
     changes, arch, law = SCENARIOS[name]
-    sc = lesson.replace(**changes)
+    sc = _scenario(lesson, changes)
     p = port.sampled_passivity(ParameterBatch(sc), arch)
     assert not p.passive
     w = p.witness
-    assert w is not None and w.power < 0 and w.period == 1
+    P = sc.control.hybrid_period if law == "hybrid" else 1
+    assert w is not None and w.power < 0 and w.period == P
     if "graded" in name:
         assert w.fractions.min() < 0.01
-    K = max(600, math.ceil(1.0 / w.sample_time))
-    E = simulate_port_energy(sc, law, w.motion(K), w.fractions)
-    # Mean power over the second half (the start-up transient has died out).
-    rate = (E[-1] - E[K // 2 - 1]) / ((K - K // 2) * w.sample_time)
+    # Periods of the motion: at least 600 and a second; the real and the imaginary
+    # part of the witness's complex motion are run apart and their energies summed,
+    # which cancels the power's ripple at twice the motion's frequency, so the mean
+    # power needs no whole number of its cycles (it may be far slower than 1 Hz).
+    K = max(600, math.ceil(1.0 / (P * w.sample_time)))
+    k = np.arange(K)[:, None]
+    # Start where the periodic motion's position is at k = 0 (no constant offset, whose
+    # spring force would exchange energy with a slow motion over a partial cycle):
+    # X0 (e^{j theta} - 1) = sum_i h_i velocity_i.
+    h = np.tile(w.fractions, P) * w.sample_time
+    X0 = complex(np.sum(h * w.velocity) / (np.exp(1j * w.theta) - 1.0))
+    E = 0.0
+    for part in (np.real, np.imag):
+        V = part(w.velocity[None, :] * np.exp(1j * w.theta * k)).reshape(K * P, -1)
+        E = E + simulate_port_energy(sc, law, V, w.fractions, float(part(X0)))
+    # Mean power of the real motion over the second half (start-up transient gone).
+    n0 = (K // 2) * P
+    rate = 0.5 * (E[-1] - E[n0 - 1]) / ((K * P - n0) * w.sample_time)
+    if w.theta == math.pi:  # a real alternating motion: its imaginary part is 0
+        rate *= 2.0
     assert rate < 0
     assert rate == pytest.approx(w.power, rel=0.03)
+
+
+@pytest.mark.parametrize("D_r", [0.0, 20.0])
+def test_inertia_shaping_below_half_the_robot_mass_is_unstable_under_imposed_motion(lesson, D_r):
+    # Under an imposed motion the sensor reads f = D_r v + K_r x - u, and the law feeds
+    # (M_r/M_d - 1) f back into u: u_k = -(M_r/M_d - 1) u_{k-1} + ..., which grows by
+    # M_r/M_d - 1 per sample once M_d < M_r / 2 (here 5/2 - 1 = 1.5).
+    sc = lesson.replace(
+        **{"control.force_feedback": True, "target.mass": 2.0, "robot.damping": D_r}
+    )
+    p = port.sampled_passivity(ParameterBatch(sc), "impedance")
+    w = p.witness
+    assert not p.passive and w is not None
+    g = sc.robot.mass / sc.target.mass - 1.0
+    assert w.growth == pytest.approx(g, rel=1e-9)
+    assert w.power == -math.inf and w.as_dict()["mean_power"] is None
+    assert "unstable under imposed motion" in w.describe()
+    K = 80
+    E = simulate_port_energy(sc, "inertia", w.motion(K).reshape(K, -1), w.fractions)
+    dE = np.abs(np.diff(E))
+    # The exchanged energy per sample grows by g per sample, and swings in both signs.
+    ratio = (dE[-20:].max() / dE[-40:-20].max()) ** (1 / 20)
+    assert ratio == pytest.approx(g, rel=0.02)
+    assert E.min() < -1e6 * abs(E[10]) and E.max() > 1e6 * abs(E[10])
 
 
 def test_simulation_matches_the_lifted_port(lesson):

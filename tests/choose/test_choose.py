@@ -14,7 +14,7 @@ import pytest
 import yaml
 
 from compliant.analysis.loops import closed_loop, port_model
-from compliant.choose.evaluate import STIFFNESS_MARGIN, evaluate
+from compliant.choose.evaluate import STIFFNESS_MARGIN, evaluate, rendering_error
 from compliant.choose.recommend import choose
 from compliant.io.scenario import dumps, from_dict, load
 from compliant.models.batch import ParameterBatch
@@ -35,13 +35,26 @@ def guiding():
     return sc, choose(sc)
 
 
-def test_problem4_recommends_impedance_with_flowchart_path(cobot):
-    # Lesson problem 4: torque-controlled cobot, unknown compliant surface.
+def test_problem4_flowchart_path_and_the_ranking_tie(cobot):
+    # Lesson problem 4: torque-controlled cobot, unknown compliant surface. The
+    # flowchart says impedance; the numbers tie impedance and the hybrid on
+    # robustness (14.5x, 15.7x: within the factor 1.1) and on rendering error
+    # (3.58 %, 5.09 % with the hybrid's periodic loop: within 2 points; its old
+    # averaged model claimed 15.6 %), and the hybrid needed no tuning change where
+    # impedance's damping was lowered by D_r: the stated rule picks the hybrid.
     sc, c = cobot
     d = c.to_dict()
-    assert d["recommendation"] == "impedance"
+    assert d["recommendation"] == "hybrid"
     assert d["decision_flow"] == ["START", "LOOP", "TORQUE", "ENV1", "IMP1", "TUNE1"]
-    assert d["numbers_overrule_flowchart"] is None
+    assert d["numbers_overrule_flowchart"] is not None
+    first = d["reasons"][0]
+    assert "impedance and hybrid tie" in first
+    assert "tuning changes from the request: impedance 1, hybrid 0" in first
+    err = {
+        a: rendering_error(c.candidates[a].evaluation, sc)
+        for a in (Architecture.IMPEDANCE, Architecture.HYBRID)
+    }
+    assert abs(err[Architecture.IMPEDANCE] - err[Architecture.HYBRID]) <= 0.02
     assert all(any(ch.isdigit() for ch in r) for r in d["reasons"])  # each carries a number
     assert set(d["candidates"]) == {"impedance", "admittance", "hybrid"}  # hybrid considered
 

@@ -102,6 +102,11 @@ class Witness:
     fractions : ndarray
         Sub-step lengths as fractions of ``T_s`` (uniform ``1/N``, or graded
         towards the sample instant).
+    growth : float or None
+        Set when the lifted port is unstable under imposed motion: the factor
+        by which its force grows per sample (``rho(A)^(1/P)`` of the lifted
+        port, > 1). The energy the motion exchanges then grows without bound
+        in both signs and ``power`` is ``-inf`` (no steady state).
     """
 
     sub_steps: int
@@ -111,6 +116,7 @@ class Witness:
     velocity: np.ndarray
     power: float
     fractions: np.ndarray = field(default_factory=lambda: np.ones(1))
+    growth: float | None = None
 
     @property
     def frequency(self) -> float:
@@ -130,12 +136,18 @@ class Witness:
 
     def describe(self) -> str:
         """One sentence: the motion, its frequency, peak speed and the power it extracts."""
-        return (
-            f"witness: a port motion piecewise linear over {self._grid()} at "
+        motion = (
+            f"a port motion piecewise linear over {self._grid()} at "
             f"{self.frequency / (2 * math.pi):.4g} Hz, peak speed "
-            f"{1e3 * float(np.abs(self.velocity).max()):.3g} mm/s, extracts "
-            f"{-self.power:.3g} W from the port"
+            f"{1e3 * float(np.abs(self.velocity).max()):.3g} mm/s"
         )
+        if self.growth is not None:
+            return (
+                f"witness: the port is unstable under imposed motion: {motion} makes its "
+                f"force grow by a factor {self.growth:.6g} per sample, and the energy it "
+                "exchanges swings without bound, extracting more than any bound"
+            )
+        return f"witness: {motion}, extracts {-self.power:.3g} W from the port"
 
     def as_dict(self) -> dict[str, object]:
         return {
@@ -149,7 +161,8 @@ class Witness:
             "frequency": self.frequency,
             "velocity_re": [float(v) for v in self.velocity.real],
             "velocity_im": [float(v) for v in self.velocity.imag],
-            "mean_power": self.power,
+            "mean_power": self.power if math.isfinite(self.power) else None,
+            "growth_per_sample": self.growth,
         }
 
 
@@ -470,6 +483,25 @@ def _witness_of(L: LiftedPort, th: float, phi: np.ndarray, G: np.ndarray) -> Wit
     )  # fmt: skip
 
 
+def _unstable_witness(L: LiftedPort) -> Witness | None:
+    """For a lifted port unstable under imposed motion: a motion and the force's growth.
+
+    Any motion that excites the unstable mode makes the port force grow by
+    ``rho(A)^(1/P)`` per sample; the motion here is the alternating velocity of
+    the first sub-step of each sample, at a quarter turn per period, which keeps
+    moving while the mode grows, so the energy exchanged swings in both signs.
+    """
+    rho = float(np.abs(np.linalg.eigvals(L.A)).max()) if L.A.size else 0.0
+    if not rho > 1.0 + 1e-9:
+        return None
+    v = np.zeros(L.period * L.sub_steps, complex)
+    v[:: L.sub_steps] = WITNESS_SPEED * (-1.0) ** np.arange(L.period)
+    return Witness(
+        L.sub_steps, L.period, L.sample_time, 0.5 * math.pi, v, -math.inf,
+        L.fractions.copy(), rho ** (1.0 / L.period),
+    )  # fmt: skip
+
+
 #: Sub-step grids the witness search tries: uniform, then graded towards the
 #: sample instant (last sub-step ``2^-m T_s``) for the short pulses that an ideal
 #: velocity or force sampler lets through.
@@ -492,6 +524,9 @@ def find_witness(
     with single_threaded_blas():
         for grid in grids:
             L = lifted_port(pb, arch, np.asarray(grid) if np.ndim(grid) else int(grid))
+            unstable = _unstable_witness(L)
+            if unstable is not None:
+                return unstable
             lam, th, phi, G = _lifted_min(L)
             scale = max(float(np.abs(G).max()), 1e-300)
             if lam < -1e-9 * scale:
@@ -540,10 +575,14 @@ def _lifted_verdict(pb: ParameterBatch, arch: Architecture) -> PortPassivity:
             scale = max(float(np.abs(G).max()), 1e-300)
             ok = (lam >= -1e-9 * scale) and not unstable
             if not ok:
-                w = _witness_of(L, th, phi, G) if lam < -1e-9 * scale else None
+                w = _unstable_witness(L) or (
+                    _witness_of(L, th, phi, G) if lam < -1e-9 * scale else None
+                )
                 return PortPassivity(
                     False, LIFTED, True, math.inf, lam, th / (L.period * T),
-                    "the lifted port extracts energy" if w else "the lifted port is unstable",
+                    "the lifted port is unstable under imposed motion"
+                    if w is None or w.growth is not None
+                    else "the lifted port extracts energy",
                     f"not positive real at N = {N} sub-steps per sample", w,
                 )  # fmt: skip
             if prev is not None and N >= 4:
