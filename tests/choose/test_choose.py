@@ -49,6 +49,8 @@ def test_problem4_flowchart_path_and_the_ranking_tie(cobot):
     assert d["numbers_overrule_flowchart"] is not None
     first = d["reasons"][0]
     assert "impedance and hybrid tie" in first
+    assert "impedance 14.5x" in first and "hybrid 15.7x" in first
+    assert "impedance 3.58 %" in first and "hybrid 5.09 %" in first
     assert "tuning changes from the request: impedance 1, hybrid 0" in first
     err = {
         a: rendering_error(c.candidates[a].evaluation, sc)
@@ -282,3 +284,9 @@ def test_choose_says_when_the_hybrid_wins():
     assert "the numbers choose hybrid" in out["numbers_overrule_flowchart"]
     hyb = out["candidates"]["hybrid"]
     assert hyb["stable_over_range"] and hyb["tuning"]["hybrid_duty"] is not None
+    # Its apparent mass is its periodic loop's (harmonic response, checked against an
+    # independent simulation in tests/analysis/test_hybrid_harmonic.py): 4.89 kg,
+    # not the 1.95 kg of the averaged model nor the 10 kg of its T_s -> 0 limit.
+    assert hyb["apparent_mass"] == pytest.approx(4.89, abs=0.01)
+    assert out["candidates"]["impedance"]["apparent_mass"] == pytest.approx(9.9, abs=0.05)
+    assert out["candidates"]["admittance"]["parameters"]["mass"] == pytest.approx(6.0)

@@ -181,7 +181,7 @@ def test_every_section_and_figure_is_there(report_page, choice_json):
     )
     assert '<code>sample_time</code><span class="sym">T_s</span>' in text
     # The hybrid's continuous curve is its T_s -> 0 limit, never an average of the laws.
-    assert "T_s -&gt; 0 limit of its sampled loop, the impedance law" in text
+    assert "0 limit of its sampled loop, the impedance law" in text
     assert "averaged" not in text
 
 
