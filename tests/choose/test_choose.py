@@ -46,7 +46,10 @@ def test_problem4_flowchart_path_and_the_ranking_tie(cobot):
     d = c.to_dict()
     assert d["recommendation"] == "hybrid"
     assert d["decision_flow"] == ["START", "LOOP", "TORQUE", "ENV1", "IMP1", "TUNE1"]
-    assert d["numbers_overrule_flowchart"] is not None
+    assert d["numbers_overrule_flowchart"].endswith(
+        "the numbers choose hybrid (it loses on tuning changes from the request: impedance 1 "
+        "against hybrid 0 (counted exactly))"
+    )
     first = d["reasons"][0]
     assert "impedance and hybrid tie" in first
     assert "impedance 14.5x" in first and "hybrid 15.7x" in first

@@ -8,6 +8,7 @@ from compliant.choose.recommend import (
     MARGIN_TOLERANCE,
     RENDERING_TOLERANCE,
     Scores,
+    decided_by,
     rank,
 )
 from compliant.models.parameters import Architecture
@@ -31,6 +32,27 @@ def test_issue_example_margins_within_tolerance_tie_then_rendering_decides():
     assert steps[1].startswith("rendering error") and "admittance is best" in steps[1]
     assert "admittance 5 %" in steps[1] and f"{100 * RENDERING_TOLERANCE:g} percentage" in steps[1]
     assert len(steps) == 2  # decided: nothing further compared
+
+
+def test_the_overruled_flowchart_choice_names_the_criterion_it_lost_on():
+    # The cobot example's numbers: robustness and rendering tie, tuning changes decide.
+    scores = {IMP: s(14.5, 0.0358, 1, 0), ADM: s(14.4, 0.207, 1, 1), HYB: s(15.7, 0.0509, 0, 2)}
+    assert rank(scores, known=False)[0][0] is HYB
+    assert decided_by(scores, False, IMP) == (
+        "it loses on tuning changes from the request: impedance 1 against hybrid 0 "
+        "(counted exactly)"
+    )
+    assert decided_by(scores, False, ADM).startswith(
+        "it loses on rendering error (RMS |Z_r/Z_d - 1| around the requested corner "
+        "frequency): admittance 20.7 % against impedance 3.58 % and hybrid 5.09 %"
+    )
+    # Known environment: rendering first, impedance and hybrid tie there, robustness ties,
+    # tuning changes decide again.
+    assert decided_by(scores, True, IMP).startswith("it loses on tuning changes")
+    tied = {IMP: s(10.0, 0.1), ADM: s(10.0, 0.1)}
+    assert decided_by(tied, True, ADM) == (
+        "it ties on every criterion and comes later in the candidate order"
+    )
 
 
 def test_just_outside_the_tolerance_decides():

@@ -238,6 +238,28 @@ def rank(
     return tuple(order), first_steps, first_tie
 
 
+def decided_by(scores: dict[Architecture, Scores], known: bool, loser: Architecture) -> str:
+    """Why ``loser`` is not first: the criterion of :func:`rank` at which it left the pool.
+
+    The first place's pool is replayed; the sentence names the criterion, the
+    loser's value and the best one, and the tolerance. A candidate still in the
+    pool after the last criterion lost on the candidate order (a tie).
+    """
+    pool = [a for a in CANDIDATES if a in scores]
+    for name, value, larger, tol in _criteria(known):
+        if len(pool) == 1:
+            break
+        vals = {a: float(value(scores[a])) for a in pool}
+        best = max(vals.values()) if larger else min(vals.values())
+        keep = [a for a in pool if _equal(name, vals[a], best)]
+        if loser in pool and loser not in keep:
+            winners = " and ".join(f"{a.value} {_fmt(name, vals[a])}" for a in keep)
+            mine = f"{loser.value} {_fmt(name, vals[loser])}"
+            return f"it loses on {name}: {mine} against {winners} ({tol})"
+        pool = keep
+    return "it ties on every criterion and comes later in the candidate order"
+
+
 def _candidate_reasons(arch: Architecture, t: TuneResult, requested: Scenario) -> list[str]:
     name = arch.value
     if not t.feasible:
@@ -421,10 +443,8 @@ def choose(
             if not t.feasible
             else ", ".join(f"{c.name}" for c in t.constraints if not c.satisfied)
             for t in why
-        ) or (
-            "it is less robust to a stiffer environment"
-            if not sc.environment.known
-            else "it renders the target less faithfully"
+        ) or "; ".join(
+            decided_by(scores, sc.environment.known, a) for a in flow.preferred if a in scores
         )
         overruled = (
             f"the flowchart ({flow.text}) prefers "
