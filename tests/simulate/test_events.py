@@ -21,8 +21,10 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+from compliant.io.scenario import dumps as dump
 from compliant.models.parameters import ParameterError
 from compliant.simulate.engine import simulate
+from compliant.simulate.kernel import MAX_SWITCHES
 from tests.conftest import vary
 
 
@@ -109,3 +111,85 @@ def test_plant_too_fast_for_the_substeps_is_refused(lesson):
     sc = vary(lesson, robot__mass=1e-6, environment__stiffness=1e12, control__sample_time=0.1)
     with pytest.raises(ParameterError, match=r"control.sample_time = 0.1: .* too fast"):
         simulate(sc, "impedance")
+
+
+def elastic_bounce_switches(M: float, K: float, F: float, gap: float, T: float) -> int:
+    """Contact switches in ``[0, T)`` of a mass pushed by a constant ``F`` onto an undamped
+    spring surface from ``gap`` outside it (closed form).
+
+    Free flight to the surface: ``v_in = sqrt(2 F gap / M)`` at ``t_1 = M v_in / F``; in
+    contact ``pen = F/K + A sin(w t - phi)`` with ``w = sqrt(K/M)``,
+    ``A = sqrt((F/K)**2 + (v_in/w)**2)``, ``phi = atan2(F/K, v_in/w)``: back at the
+    surface after ``(pi + 2 phi) / w``, leaving at ``v_in``; the flight between two
+    contacts lasts ``2 M v_in / F``.
+    """
+    v = math.sqrt(2 * F * gap / M)
+    w = math.sqrt(K / M)
+    t_contact = (math.pi + 2 * math.atan2(F / K, v / w)) / w
+    t_flight = 2 * M * v / F
+    t, n = M * v / F, 0
+    while True:
+        for step in (t_contact, t_flight):
+            if t >= T:
+                return n
+            n += 1
+            t += step
+
+
+def _chatter(lesson, sample_time):
+    # A 1 g robot without damping pushed by the PD law's spring alone (D_d = 0) onto an
+    # undamped 1e9 N/m surface from 1 nm outside: it bounces elastically every ~9.5 us,
+    # about 2100 contact switches within a 10 ms sample.
+    return vary(
+        lesson,
+        robot__mass=1e-3,
+        robot__damping=0.0,
+        environment__stiffness=1e9,
+        environment__damping=0.0,
+        environment__position=0.0,
+        target__damping=0.0,
+        reference__position=1e-3,
+        simulation__initial_position=-1e-9,
+        control__sample_time=sample_time,
+        simulation__duration=sample_time,
+    )
+
+
+def test_switches_inside_one_sample_match_the_closed_form(lesson):
+    # 2 ms: ~420 switches in the one simulated sample, each located (command held:
+    # F = K_d (x_d - x(0))).
+    sc = _chatter(lesson, 2e-3)
+    F = sc.target.stiffness * (sc.reference.position - sc.simulation.initial_position)
+    expected = elastic_bounce_switches(1e-3, 1e9, F, 1e-9, 2e-3)
+    assert 100 < expected < MAX_SWITCHES
+    r = simulate(sc, "impedance")
+    assert r.diverged_at is None
+    assert r.contact_switches == expected
+
+
+def test_switching_too_fast_to_locate_stops_the_run_and_says_when_and_why(lesson, tmp_path):
+    # 10 ms: more than MAX_SWITCHES switches inside the first sample. The run is not
+    # accepted across them: it stops at the end of that sample, is not stable, and the
+    # CLI says when and why (a result, exit 0, no traceback).
+    import json
+
+    from tests.cli.helpers import run
+
+    sc = _chatter(lesson, 1e-2)
+    F = sc.target.stiffness * (sc.reference.position - sc.simulation.initial_position)
+    assert elastic_bounce_switches(1e-3, 1e9, F, 1e-9, 1e-2) > MAX_SWITCHES
+    r = simulate(vary(sc, simulation__duration=0.1), "impedance")
+    assert r.stable is False and r.diverged_at == pytest.approx(1e-2)
+    assert r.final_position is None
+    assert "cannot be located" in r.divergence_reason
+    assert f"more than {MAX_SWITCHES}" in r.divergence_reason
+    path = tmp_path / "chatter.toml"
+    path.write_text(dump(vary(sc, simulation__duration=0.1)))
+    code, out, err = run("simulate", str(path), "--architecture", "impedance", "--json")
+    assert code == 0, err
+    res = json.loads(out)["impedance"]
+    assert res["stable"] is False and res["diverged_at"] == pytest.approx(1e-2)
+    assert "cannot be located" in res["divergence_reason"]
+    code, out, err = run("simulate", str(path), "--architecture", "impedance")
+    assert code == 0 and "Traceback" not in out + err
+    assert "cannot be located" in " ".join(out.split())
