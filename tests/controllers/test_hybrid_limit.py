@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 from compliant.analysis.loops import closed_loop
+from compliant.analysis.rendered import rendered_impedance
 from compliant.analysis.summary import analyze_architecture, continuous_poles
 from compliant.controllers.hybrid import continuous_limit
 from compliant.io.scenario import load
@@ -91,3 +92,20 @@ def test_analysis_says_what_the_continuous_hybrid_is(unified):
 
     lines = _notes({"hybrid": d})
     assert f"hybrid: continuous columns: {d['continuous']['model']}" in lines
+
+
+def test_harmonic_rendered_impedance_approaches_the_limit(unified):
+    # The sampled hybrid's Z_r (fundamental of its periodic response) tends to the
+    # limit's continuous Z_r, the PD closed form M_r s + (D_r + D_d) + K_d / s,
+    # at first order in T_s: 52 %, 11 %, 1.2 %, 0.12 % at 1e-3 .. 1e-6 s here.
+    w = np.array([3.0, 44.0, 300.0])
+    r, t = unified.robot, unified.target
+    pd = r.mass * 1j * w + r.damping + t.damping + (r.stiffness + t.stiffness) / (1j * w)
+    errs = []
+    for T in (1e-4, 1e-5, 1e-6):
+        sc = vary(unified, control__sample_time=T)
+        Z = rendered_impedance(ParameterBatch(sc), "hybrid", sampled=True, omega=w).Z
+        errs.append(float(np.abs(Z / pd - 1.0).max()))
+    assert errs[-1] < 2e-3
+    for a, b in zip(errs, errs[1:], strict=False):
+        assert b == pytest.approx(0.1 * a, rel=0.2)

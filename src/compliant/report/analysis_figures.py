@@ -19,9 +19,11 @@ __all__ = ["bode_figure", "pole_map_figure"]
 def bode_figure(analysis: ScenarioAnalysis, title: str = "") -> Figure:
     """Magnitude and phase of the rendered ``Z_r`` (continuous and sampled) against ``Z_d``.
 
-    Solid: continuous (ideal controller); dashed: sampled (force held, up to
-    Nyquist); black: the target ``Z_d``. The matching band of each continuous
-    curve is shaded in its colour.
+    Solid: continuous (ideal controller; the hybrid's is its ``T_s -> 0``
+    limit, the impedance law); dashed: sampled (force held, up to Nyquist; the
+    hybrid's is the fundamental of its periodic harmonic response); black: the
+    target ``Z_d``. The matching band of each continuous curve is shaded in its
+    colour.
     """
     with plt.rc_context(STYLE):
         fig, (ax_m, ax_p) = _fig(2, 1, (7.0, 5.5))
@@ -43,7 +45,11 @@ def bode_figure(analysis: ScenarioAnalysis, title: str = "") -> Figure:
                     label="target Z_d",
                 )
                 target_drawn = True
-            for r, ls, what in ((cont, "-", "continuous"), (samp, "--", "sampled")):
+            hyb = res.architecture.value == "hybrid"
+            for r, ls, what in (
+                (cont, "-", "T_s -> 0 limit" if hyb else "continuous"),
+                (samp, "--", "sampled, harmonic" if hyb else "sampled"),
+            ):
                 if r is None:
                     continue
                 ax_m.loglog(r.omega, np.abs(r.Z), color=c, ls=ls, lw=1.0, label=f"{name}, {what}")
