@@ -11,9 +11,10 @@ compliant runs the same law (:mod:`compliant.controllers.cartesian`, compiled
 core), RK4 with the step count its accuracy rule gives, and the contact as a
 MuJoCo actuator (no Python per step). Prints CPU seconds per simulated second
 (``time.process_time``: the machine is shared, wall time counts other jobs),
-the real-time factor of each and the ratio.
+the real-time factor of each and the ratio. Both run with BLAS on one thread
+(OpenBLAS' idle threads spin and would be counted as the process' CPU time).
 
-Run: ``python benchmarks/bench_multibody.py``
+Run on one core: ``taskset -c 0 python benchmarks/bench_multibody.py``
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 
+from compliant._threads import single_threaded_blas
 from compliant.controllers.cartesian import arm_setup
 from compliant.io.scenario import load_any
 from compliant.simulate.multibody import build_mujoco, simulate_arm
@@ -92,8 +94,11 @@ def main() -> None:
     sc = load_any(ROOT / "examples" / "arm_panda_surface.toml")
     simulate_arm(sc, "impedance", duration=0.05)  # compile the law's core once
     plain_loop(sc, 0.05)
-    ours = min(cpu(lambda: simulate_arm(sc, "impedance", duration=SIMULATED)) for _ in range(3))
-    plain = min(cpu(lambda: plain_loop(sc, SIMULATED)) for _ in range(3))
+    ours, plain = math.inf, math.inf
+    with single_threaded_blas():
+        for _ in range(3):  # interleaved: a burst of load on the machine hits both alike
+            ours = min(ours, cpu(lambda: simulate_arm(sc, "impedance", duration=SIMULATED)))
+            plain = min(plain, cpu(lambda: plain_loop(sc, SIMULATED)))
     per_ours, per_plain = ours / SIMULATED, plain / SIMULATED
     print(
         f"compliant multibody run: {per_ours:6.3f} CPU s per simulated s "

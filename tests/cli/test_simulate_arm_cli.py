@@ -42,3 +42,15 @@ def test_arm_architecture_that_cannot_run_is_one_line(tmp_path):
     )
     assert code == 2 and out == ""
     assert len(err.strip().splitlines()) == 1 and "target.mass" in err
+
+
+def test_arm_position_interface_example_runs():
+    """The UR5 hand-guiding example (joint position interface, gravity compensated by the
+    hardware) runs in MuJoCo: admittance only, with a one-line note for impedance."""
+    code, out, err = run("simulate", str(EXAMPLES / "arm_ur5_hand_guiding.toml"), "--json")
+    assert code == 0, err
+    assert "impedance skipped" in err
+    import json
+
+    data = json.loads(out)
+    assert list(data) == ["admittance"] and data["admittance"]["diverged_at"] is None

@@ -9,7 +9,7 @@ import pinocchio as pin
 import pytest
 
 from compliant.controllers.cartesian import arm_setup
-from compliant.models.parameters import Architecture, Interface
+from compliant.models.parameters import Architecture, Interface, VelocityEstimate
 from compliant.simulate.multibody import substeps_for
 from tests.arm_cases import PANDA_READY, arm_scenario
 
@@ -114,3 +114,58 @@ def test_rk4_step_resolves_the_contact_mode():
     omega = math.sqrt(5.0e7 / m_z)
     setup = arm_setup(sc, Architecture.IMPEDANCE)
     assert substeps_for(setup, np.array(PANDA_READY), 1e-3) == math.ceil(omega * 1e-3 / 0.1)
+
+
+@pytest.mark.parametrize(
+    "velocity, cutoff_hz", [(VelocityEstimate.MEASURED, 0.0), (VelocityEstimate.DIFFERENCE, 30.0)]
+)
+def test_compiled_impedance_core_equals_the_numpy_path(velocity, cutoff_hz):
+    """The compiled core (world axes, 7 joints) and the numpy path give the same command and
+    next state, with a measured wrench, a wrench filter and a difference velocity estimate."""
+    from dataclasses import replace
+
+    sc = arm_scenario(reference=0.01, velocity=velocity, cutoff_hz=cutoff_hz)
+    law = arm_setup(sc, Architecture.IMPEDANCE).law
+    slow = replace(law, compiled=False)
+    assert law._core and not slow._core
+    rng = np.random.default_rng(3)
+    ref = arm_setup(sc, Architecture.IMPEDANCE).reference(0.01, 0.02)
+    for _ in range(3):
+        q = np.array(PANDA_READY) + rng.normal(0, 0.05, 7)
+        v = rng.normal(0, 0.2, 7)
+        wrench = rng.normal(0, 5.0, 6)
+        data = sc.arm.data()
+        state = law.initial_state(q - 1e-3 * v, rng.normal(0, 5.0, 6), data)
+        fast_cmd, fast_next = law.step(state, q, v, wrench, ref, data)
+        slow_cmd, slow_next = slow.step(state, q, v, wrench, ref, sc.arm.data())
+        assert np.allclose(fast_cmd, slow_cmd, rtol=1e-11, atol=1e-11)
+        assert np.allclose(fast_next, slow_next, rtol=1e-13, atol=1e-13)
+        # The Jacobian handed over by the simulator (computed on the same data) changes nothing.
+        d2 = sc.arm.data()
+        J = pin.computeFrameJacobian(sc.arm.model, d2, q, sc.arm.frame_id, pin.LOCAL_WORLD_ALIGNED)
+        given_cmd, _ = law.step(state, q, v, wrench, ref, d2, J)
+        assert np.array_equal(given_cmd, fast_cmd)
+
+
+def test_compiled_core_falls_back_at_a_singular_jacobian():
+    """At ``q = 0`` the Panda's Jacobian has rank 5: ``J J^T`` has no Cholesky factor, and the
+    step is the numpy path's (the pseudo-inverse's nullspace projector)."""
+    from dataclasses import replace
+
+    from compliant.controllers.cartesian import _impedance_core
+
+    sc = arm_scenario(reference=0.01)
+    setup = arm_setup(sc, Architecture.IMPEDANCE)
+    law, arm = setup.law, sc.arm
+    q, v = np.zeros(7), np.linspace(-0.1, 0.1, 7)
+    data = arm.data()
+    J = pin.computeFrameJacobian(arm.model, data, q, arm.frame_id, pin.LOCAL_WORLD_ALIGNED)
+    assert np.linalg.matrix_rank(J) == 5
+    state = law.initial_state(q, np.zeros(6), data)
+    ref = setup.reference(0.01)
+    with pytest.raises(np.linalg.LinAlgError):
+        _impedance_core(J, np.zeros(3), np.zeros(3), ref.pose.p, ref.twist, q, v, state,
+                        np.zeros(6), np.zeros(7), *law._constants)  # fmt: skip
+    cmd, nxt = law.step(state, q, v, np.zeros(6), ref, arm.data())
+    cmd0, nxt0 = replace(law, compiled=False).step(state, q, v, np.zeros(6), ref, arm.data())
+    assert np.array_equal(cmd, cmd0) and np.array_equal(nxt, nxt0)

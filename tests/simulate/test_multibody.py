@@ -156,3 +156,38 @@ def test_batch_over_configurations_and_changes():
     one = simulate_arm(replace(sc, configuration=qs[1], **envs[0]), Architecture.IMPEDANCE)
     assert np.array_equal(runs[2].x, one.x) and np.array_equal(runs[2].q, one.q)
     assert not np.array_equal(runs[0].f_ext, runs[1].f_ext)
+
+
+def test_force_along_the_axis_equals_the_pseudo_inverse():
+    """``u = n . pinv(J^T) (tau - g)`` by the batched inverse equals numpy's pseudo-inverse, on
+    full-rank Jacobians and on a rank-deficient one (where the pseudo-inverse is used)."""
+    from compliant.simulate.multibody import _along_pinv
+
+    rng = np.random.default_rng(0)
+    J = rng.normal(size=(5, 6, 7))
+    J[2, 5] = J[2, 4]  # rank 5: J J^T singular
+    tau = rng.normal(size=(5, 7))
+    n = np.array([0.0, 0.0, -1.0, 0.0, 0.0, 0.0])
+    JT = J.transpose(0, 2, 1)
+    expected = np.array([n @ np.linalg.pinv(JT[k], rcond=1e-10) @ tau[k] for k in range(5)])
+    assert np.allclose(_along_pinv(n, JT, tau), expected, rtol=1e-10, atol=1e-12)
+
+
+def test_position_arm_holds_its_pose_against_gravity():
+    """Position hardware compensates gravity (MuJoCo's gravcomp, checked equal to Pinocchio's
+    ``g(q)`` at the start): free of contact and at its reference, the UR5 under admittance stays
+    where it starts, to 1e-9 rad."""
+    sc = arm_scenario(
+        "ur5",
+        q=UR5_POSE,
+        axis="z",
+        mass=(2.0,) * 3 + (0.05,) * 3,
+        interface=Interface.POSITION,
+        servo=(400.0, 20.0),
+        env=(5000.0, 10.0, 0.05),
+        reference=0.0,
+        duration=0.2,
+    )
+    r = simulate_arm(sc, Architecture.ADMITTANCE)
+    assert r.diverged_at is None and not np.any(r.contact)
+    assert np.max(np.abs(r.q - np.array(UR5_POSE))) < 1e-9

@@ -73,6 +73,8 @@ from compliant.models.parameters import (
     VelocityEstimate,
 )
 
+_LWA = pin.LOCAL_WORLD_ALIGNED
+
 
 @dataclass(frozen=True, eq=False)
 class CartesianReference:
@@ -81,6 +83,11 @@ class CartesianReference:
     pose: Pose
     twist: np.ndarray
     acceleration: np.ndarray
+    #: ``R_d^T`` (contiguous), for the orientation error ``log(R R_d^T)`` at every sample.
+    R_T: np.ndarray = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "R_T", np.ascontiguousarray(np.asarray(self.pose.R).T))
 
 
 def _blockrot(R: np.ndarray) -> np.ndarray:
@@ -267,8 +274,15 @@ class CartesianLaw(ABC):
         wrench: np.ndarray,
         ref: CartesianReference,
         data: Any,
+        J: np.ndarray | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
-        """One sample: ``(command, next state)``."""
+        """One sample: ``(command, next state)``.
+
+        ``J``: the world-axes tool Jacobian at ``q`` (6 x n) where the caller has
+        just computed it on ``data`` (``computeFrameJacobian``, so that
+        ``data.oMf`` holds the tool pose at ``q``); the law computes both itself
+        when it is None.
+        """
 
     def along(self, state: np.ndarray, ref_offset: np.ndarray) -> np.ndarray:
         """``(x_c, v_c)`` as world-axes 6-vectors (12); impedance: the reference ``ref_offset``."""
@@ -280,44 +294,94 @@ class CartesianLaw(ABC):
 
 
 @nb.njit(cache=True)
-def _impedance_torque(
+def _impedance_core(
     J: np.ndarray,
-    e: np.ndarray,
-    xdot_err: np.ndarray,
+    p: np.ndarray,
+    rot_err: np.ndarray,
+    ref_p: np.ndarray,
+    ref_twist: np.ndarray,
+    q: np.ndarray,
+    v: np.ndarray,
+    state: np.ndarray,
+    wrench: np.ndarray,
+    g: np.ndarray,
     K: np.ndarray,
     D: np.ndarray,
-    w_ns: np.ndarray,
-    g: np.ndarray,
+    posture: np.ndarray,
     limit: np.ndarray,
+    k_ns: float,
+    alpha: float,
+    T: float,
+    difference: bool,
 ) -> np.ndarray:  # pragma: no cover - compiled
-    """``clip(J^T (D xdot_err - K e) + (I - J^T (J J^T)^-1 J) w_ns + g)`` for ``n > 6``.
+    """One sample of the world-axes impedance law for ``n > 6`` (no force feedback, no Coriolis).
 
     The same arithmetic as the numpy path of :meth:`CartesianImpedance.step`
-    (world axes, no force feedback), compiled: the controller step dominates a
-    multibody run. ``(J J^T)`` is solved by Cholesky (it is SPD for a full-rank J).
+    (``_sense``, then ``clip(J^T (D (v_d - J v_hat) - K e) + (I - J^T (J J^T)^-1 J) w_ns + g)``),
+    compiled: the controller step dominates a multibody run. ``e = [p - p_d, rot_err]``
+    (``rot_err = log(R R_d^T)``, Pinocchio's, from the caller). ``(J J^T)`` is solved by
+    Cholesky (SPD for a full-rank ``J``; raises ``LinAlgError`` otherwise). Returns
+    ``[tau (n), next state (n + 6: q, f_hat)]`` in one array (one array to box, not two).
     """
     n = J.shape[1]
-    F = D * xdot_err - K * e
-    tau = J.T @ F
-    A = J @ J.T
-    b = J @ w_ns
-    L = np.linalg.cholesky(A)
-    y = np.zeros(6)
+    out = np.empty(2 * n + 6)
+    v_hat = np.empty(n)
+    for i in range(n):
+        v_hat[i] = (q[i] - state[i]) / T if difference else v[i]
+        out[n + i] = q[i]
+    for i in range(6):
+        w = wrench[i]
+        out[2 * n + i] = alpha * state[n + i] + (1.0 - alpha) * w if alpha > 0.0 else w
+    F = np.empty(6)
+    for i in range(6):
+        xdot = 0.0
+        for j in range(n):
+            xdot += J[i, j] * v_hat[j]
+        e = p[i] - ref_p[i] if i < 3 else rot_err[i - 3]
+        F[i] = D[i] * (ref_twist[i] - xdot) - K[i] * e
+    damp_ns = 2.0 * math.sqrt(k_ns)
+    w_ns = np.empty(n)
+    for j in range(n):
+        w_ns[j] = k_ns * (posture[j] - q[j]) - damp_ns * v_hat[j]
+    # (J J^T) y = J w_ns by Cholesky, written out for 6 x 6: BLAS and LAPACK calls on
+    # matrices this small cost more than the arithmetic.
+    L = np.zeros((6, 6))
+    b = np.empty(6)
+    for i in range(6):
+        acc = 0.0
+        for j in range(n):
+            acc += J[i, j] * w_ns[j]
+        b[i] = acc
+        for c in range(i + 1):
+            acc = 0.0
+            for j in range(n):
+                acc += J[i, j] * J[c, j]
+            for k in range(c):
+                acc -= L[i, k] * L[c, k]
+            if c < i:
+                L[i, c] = acc / L[c, c]
+            elif acc > 0.0:
+                L[i, i] = math.sqrt(acc)
+            else:
+                raise np.linalg.LinAlgError("J J^T is not positive definite")
+    y = np.empty(6)
     for i in range(6):
         acc = b[i]
         for k in range(i):
             acc -= L[i, k] * y[k]
         y[i] = acc / L[i, i]
-    x = np.zeros(6)
+    x = np.empty(6)
     for i in range(5, -1, -1):
         acc = y[i]
         for k in range(i + 1, 6):
             acc -= L[k, i] * x[k]
         x[i] = acc / L[i, i]
-    tau += w_ns - J.T @ x + g
-    for i in range(n):
-        tau[i] = min(max(tau[i], -limit[i]), limit[i])
-    return tau
+    for j in range(n):
+        acc = w_ns[j] + g[j]
+        for i in range(6):
+            acc += J[i, j] * (F[i] - x[i])
+        out[j] = min(max(acc, -limit[j]), limit[j])
+    return out
 
 
 def _nullspace(J: np.ndarray, w: np.ndarray) -> np.ndarray:
@@ -353,9 +417,36 @@ class CartesianImpedance(CartesianLaw):
     """Cartesian impedance on torque hardware (module docstring), Franka example style."""
 
     architecture: Architecture = Architecture.IMPEDANCE
+    #: Run the compiled core (:func:`_impedance_core`) where it applies: world axes,
+    #: ``n > 6``, no force feedback or Coriolis term. False: numpy throughout.
+    compiled: bool = True
+    _core: bool = field(init=False, repr=False, default=False)
+    _n: int = field(init=False, repr=False, default=0)
+    _constants: tuple[Any, ...] = field(init=False, repr=False, default=())
 
     def __post_init__(self) -> None:
         super().__post_init__()
+        core = (
+            self.compiled
+            and self.axes_frame is AxesFrame.WORLD
+            and self.arm.n > 6
+            and int(self.arm.model.nq) == self.arm.n  # no continuous joint: q is Pinocchio's
+            and not (self.force_feedback or self.coriolis)
+        )
+        object.__setattr__(self, "_core", core)
+        object.__setattr__(self, "_n", self.arm.n)
+        # The core's constant arguments, in its order (after g).
+        constants = (
+            np.ascontiguousarray(self.stiffness, float),
+            np.ascontiguousarray(self.damping, float),
+            np.ascontiguousarray(self.posture, float),
+            np.ascontiguousarray(self._limit, float),
+            float(self.nullspace_stiffness),
+            float(self.filter_alpha),
+            float(self.sample_time),
+            self.velocity_estimate is VelocityEstimate.DIFFERENCE,
+        )
+        object.__setattr__(self, "_constants", constants)
         if self.interface is not Interface.TORQUE:
             raise ParameterError(
                 "impedance control commands joint torques, but arm.interface = "
@@ -374,38 +465,63 @@ class CartesianImpedance(CartesianLaw):
         wrench: np.ndarray,
         ref: CartesianReference,
         data: Any,
+        J: np.ndarray | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
-        n = self.n
-        v_hat, f_hat = self._sense(state, q, v, wrench)
+        if self._core:
+            model, fid = self.arm.model, self.arm.frame_id
+            if J is None:
+                J = pin.computeFrameJacobian(model, data, q, fid, _LWA)
+            oMf = data.oMf[fid]
+            try:
+                out = _impedance_core(
+                    J,
+                    oMf.translation,
+                    pin.log3(oMf.rotation.dot(ref.R_T)),
+                    ref.pose.p,
+                    ref.twist,
+                    q,
+                    v,
+                    state,
+                    wrench,
+                    pin.computeGeneralizedGravity(model, data, q),
+                    *self._constants,
+                )
+            except np.linalg.LinAlgError:  # J J^T singular: the numpy path's pseudo-inverse
+                return self._step_numpy(state, q, v, wrench, ref, data, J)
+            n = self._n
+            return out[:n], out[n:]
+        return self._step_numpy(state, q, v, wrench, ref, data, J)
+
+    def _step_numpy(
+        self,
+        state: np.ndarray,
+        q: np.ndarray,
+        v: np.ndarray,
+        wrench: np.ndarray,
+        ref: CartesianReference,
+        data: Any,
+        J: np.ndarray | None,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`step` in numpy: every case (the compiled core's too)."""
         model, qp, fid = self.arm.model, self._qp(q), self.arm.frame_id
-        J = as_jacobian(pin.computeFrameJacobian(model, data, qp, fid, pin.LOCAL_WORLD_ALIGNED))
+        if J is None:
+            J = pin.computeFrameJacobian(model, data, qp, fid, _LWA)
+        J = as_jacobian(J)
         oMf = data.oMf[fid]
+        R = oMf.rotation
+        rot_err = pin.log3(R.dot(ref.R_T))
+        k_ns = self.nullspace_stiffness
+        v_hat, f_hat = self._sense(state, q, v, wrench)
         e = np.empty(6)
         e[:3] = oMf.translation - ref.pose.p
-        e[3:] = pin.log3(oMf.rotation @ ref.pose.R.T)
+        e[3:] = rot_err
         xdot = J @ v_hat
-        k_ns = self.nullspace_stiffness
-        if (
-            self.axes_frame is AxesFrame.WORLD
-            and n > 6
-            and not (self.force_feedback or self.coriolis)
-        ):
-            w_ns = k_ns * (self.posture - q) - 2.0 * math.sqrt(k_ns) * v_hat
-            g = pin.computeGeneralizedGravity(model, data, qp)
-            try:
-                tau = _impedance_torque(
-                    J, e, ref.twist - xdot, self.stiffness, self.damping, w_ns, g, self._limit
-                )
-                return tau, np.concatenate([q, f_hat])
-            except np.linalg.LinAlgError:  # J J^T singular: the numpy path's pseudo-inverse
-                pass
         if self.axes_frame is AxesFrame.WORLD:
             Ra = None
             F = self.damping * (ref.twist - xdot) - self.stiffness * e
         else:
-            Ra = _blockrot(oMf.rotation)
+            Ra = _blockrot(R)
             F = self.damping * (Ra.T @ (ref.twist - xdot)) - self.stiffness * (Ra.T @ e)
-        model, qp = self.arm.model, self._qp(q)
         if self.force_feedback:
             assert self.mass is not None
             Rt = np.eye(6) if Ra is None else Ra
@@ -423,10 +539,7 @@ class CartesianImpedance(CartesianLaw):
             tau = tau + self.arm.damping * v_hat
         if self.coriolis:
             tau = tau + as_square(pin.computeCoriolisMatrix(model, data, qp, v_hat)) @ v_hat
-        nxt = np.concatenate([q, f_hat]) if self.law_states == 0 else state.copy()
-        nxt[:n] = q
-        nxt[n : n + 6] = f_hat
-        return self._limit_torque(tau), nxt
+        return self._limit_torque(tau), np.concatenate([q, f_hat])
 
 
 @dataclass(frozen=True, eq=False)
@@ -493,6 +606,7 @@ class CartesianAdmittance(CartesianLaw):
         wrench: np.ndarray,
         ref: CartesianReference,
         data: Any,
+        J: np.ndarray | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
         n = self.n
         assert self.base is not None and self.servo is not None

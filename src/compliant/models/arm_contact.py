@@ -20,11 +20,14 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
+import numba as nb
 import numpy as np
 import pinocchio as pin
 
 from compliant.models.arm import ArmModel, AxesFrame
 from compliant.models.parameters import ParameterError
+
+_LWA = pin.LOCAL_WORLD_ALIGNED
 
 
 @dataclass(frozen=True, eq=False)
@@ -79,15 +82,20 @@ class ArmContact:
             self, "_n3", np.array(self.direction[3:] if self.rotational else self.direction[:3])
         )
         object.__setattr__(self, "_qp", q_pin_function(self.arm))
+        object.__setattr__(self, "_R0T", np.ascontiguousarray(np.asarray(self.origin_R).T))
+        object.__setattr__(self, "_c0", float(self._n3 @ self.origin_p))
 
     rotational: bool = field(init=False, default=False)
     _n3: Any = field(init=False, repr=False, default=None)
     _qp: Any = field(init=False, repr=False, default=None)
+    _R0T: Any = field(init=False, repr=False, default=None)
+    _c0: float = field(init=False, repr=False, default=0.0)
 
     def _along(self, oMf: Any) -> float:
         if self.rotational:
-            return float(self._n3 @ pin.log3(oMf.rotation @ self.origin_R.T))
-        return float(self._n3 @ (oMf.translation - self.origin_p))
+            return float(self._n3 @ pin.log3(oMf.rotation @ self._R0T))
+        # n . (p - p_0), as n . p - n . p_0 (one small product per sample in the simulator).
+        return float(self._n3.dot(oMf.translation)) - self._c0
 
     def coordinate(self, q: np.ndarray, data: Any) -> float:
         """``x = n . e(q)``: the tool along the axis from ``configuration`` (m or rad)."""
@@ -98,13 +106,14 @@ class ArmContact:
         self, q: np.ndarray, v: np.ndarray, data: Any
     ) -> tuple[float, float, np.ndarray]:
         """``(x, xdot, J)``: ``xdot = n . (J v)``, ``J`` the world-axes tool Jacobian (6 x n)."""
-        J = as_jacobian(
-            pin.computeFrameJacobian(
-                self.arm.model, data, self._qp(q), self.arm.frame_id, pin.LOCAL_WORLD_ALIGNED
-            )
-        )
-        x = self._along(data.oMf[self.arm.frame_id])
-        return x, float(self.direction @ (J @ v)), J
+        fid = self.arm.frame_id
+        J = pin.computeFrameJacobian(self.arm.model, data, self._qp(q), fid, _LWA)
+        if J.ndim == 1:  # Pinocchio's one-joint Jacobian is (6,)
+            J = J.reshape(6, 1)
+        if self.rotational:
+            return self._along(data.oMf[fid]), float(self.direction.dot(J).dot(v)), J
+        x, xdot = _translation_state(J, data.oMf[fid].translation, v, self.direction, self._c0)
+        return x, xdot, J
 
     def state(self, q: np.ndarray, v: np.ndarray, data: Any) -> tuple[float, float]:
         """``(x, xdot)`` along the axis."""
@@ -132,6 +141,23 @@ class ArmContact:
             )
         )
         return np.asarray(J.T @ w)
+
+
+@nb.njit(cache=True)
+def _translation_state(
+    J: np.ndarray, p: np.ndarray, v: np.ndarray, n: np.ndarray, c0: float
+) -> tuple[float, float]:  # pragma: no cover - compiled
+    """``(n . p - c0, n . (J v))`` for a translational ``n``: a handful of products, compiled
+    (numpy's per-call cost is most of it at this size; the simulator calls it every sample)."""
+    x = n[0] * p[0] + n[1] * p[1] + n[2] * p[2] - c0
+    xdot = 0.0
+    for i in range(3):
+        if n[i] != 0.0:
+            acc = 0.0
+            for j in range(J.shape[1]):
+                acc += J[i, j] * v[j]
+            xdot += n[i] * acc
+    return x, xdot
 
 
 def as_jacobian(J: Any) -> np.ndarray:

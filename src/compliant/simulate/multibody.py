@@ -29,18 +29,21 @@ Coulomb friction are not simulated.
 
 from __future__ import annotations
 
+import functools
 import math
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from typing import Any
 
 import mujoco
+import numba as nb
 import numpy as np
 import pinocchio as pin
 
+from compliant._threads import single_threaded_blas
 from compliant.controllers.cartesian import ArmSetup, arm_setup, position_servo_torque
 from compliant.models.arm import ArmModel
-from compliant.models.arm_contact import as_jacobian, as_square, move_along
+from compliant.models.arm_contact import as_jacobian, as_square, move_along, q_pin_function
 from compliant.models.parameters import Architecture, Interface, ParameterError, Scenario
 from compliant.simulate.results import SETTLING_BAND, _not_decaying, run_summary
 
@@ -92,8 +95,32 @@ def urdf_for_mujoco(arm: ArmModel) -> str:
     for old in root.findall("mujoco"):
         root.remove(old)
     mj = ET.SubElement(root, "mujoco")
-    ET.SubElement(mj, "compiler", {"fusestatic": "false", "discardvisual": "true"})
+    ET.SubElement(mj, "compiler", {"fusestatic": "true", "discardvisual": "true"})
     return ET.tostring(root, encoding="unicode")
+
+
+@functools.lru_cache(maxsize=16)
+def _mujoco_source(arm: ArmModel) -> tuple[str, str]:
+    """The MuJoCo XML of ``arm`` and the body its tool frame's joint moves (once per model).
+
+    Raises
+    ------
+    ParameterError
+        When MuJoCo cannot build the URDF or lacks one of the arm's joints.
+    """
+    xml = urdf_for_mujoco(arm)
+    try:
+        first = mujoco.MjSpec.from_string(xml).compile()
+    except ValueError as err:
+        first_line = str(err).strip().splitlines()[0] if str(err).strip() else "error"
+        raise ParameterError(
+            f"arm.urdf = {str(arm.source)!r}: MuJoCo cannot build it ({first_line})"
+        ) from None
+    for name in arm.joint_names:
+        if mujoco.mj_name2id(first, mujoco.mjtObj.mjOBJ_JOINT, name) < 0:
+            raise ParameterError(f"arm: MuJoCo finds no joint {name!r} in {arm.source.name}")
+    jname = arm.model.names[arm.model.frames[arm.frame_id].parentJoint]
+    return xml, str(first.body(first.jnt_bodyid[first.joint(jname).id]).name)
 
 
 @dataclass(frozen=True, eq=False)
@@ -113,21 +140,10 @@ def build_mujoco(
 ) -> MujocoArm:
     """Compile the MuJoCo model of ``setup``'s arm, contact and hardware."""
     law, contact, arm = setup.law, setup.contact, setup.law.arm
-    try:
-        spec = mujoco.MjSpec.from_string(urdf_for_mujoco(arm))
-        first = spec.compile()
-    except ValueError as err:
-        first_line = str(err).strip().splitlines()[0] if str(err).strip() else "error"
-        raise ParameterError(
-            f"arm.urdf = {str(arm.source)!r}: MuJoCo cannot build it ({first_line})"
-        ) from None
-    for name in arm.joint_names:
-        if mujoco.mj_name2id(first, mujoco.mjtObj.mjOBJ_JOINT, name) < 0:
-            raise ParameterError(f"arm: MuJoCo finds no joint {name!r} in {arm.source.name}")
-    frame = arm.model.frames[arm.frame_id]
-    jname = arm.model.names[frame.parentJoint]
-    body_name = first.body(first.jnt_bodyid[first.joint(jname).id]).name
+    xml, body_name = _mujoco_source(arm)
+    spec = mujoco.MjSpec.from_string(xml)
     body = spec.body(body_name)
+    frame = arm.model.frames[arm.frame_id]
     data = arm.data()
     pin.framesForwardKinematics(arm.model, data, arm.q_pin(setup.configuration))
     R_joint = data.oMi[frame.parentJoint].rotation
@@ -215,9 +231,12 @@ def check_dynamics(arm: ArmModel, mj: MujocoArm, q: np.ndarray) -> None:
     M_pin = as_square(pin.crba(arm.model, pdata, qp))
     M_pin = np.triu(M_pin) + np.triu(M_pin, 1).T
     g_pin = np.asarray(pin.computeGeneralizedGravity(arm.model, pdata, qp))
-    g_mj = d.qfrc_bias[mj.dof] - d.qfrc_gravcomp[mj.dof]
+    # At rest (qvel = 0) the bias force is gravity alone; position hardware also compensates
+    # gravity (MuJoCo's gravcomp), which must be that same g(q).
     eM = float(np.max(np.abs(M_mj - M_pin)) / max(np.max(np.abs(M_pin)), 1e-300))
-    eg = float(np.max(np.abs(g_mj - g_pin)) / max(np.max(np.abs(g_pin)), 1.0))
+    scale = max(float(np.max(np.abs(g_pin))), 1.0)
+    forces = [d.qfrc_bias[mj.dof]] + ([d.qfrc_gravcomp[mj.dof]] if m.ngravcomp else [])
+    eg = max(float(np.max(np.abs(g - g_pin))) / scale for g in forces)
     if eM > DYNAMICS_RTOL or eg > DYNAMICS_RTOL:
         raise ParameterError(
             f"arm: MuJoCo's model of {arm.source.name} disagrees with Pinocchio's "
@@ -365,15 +384,29 @@ def simulate_arm(
     setup : ArmSetup, optional
         A prepared :func:`~compliant.controllers.cartesian.arm_setup` (reused in batches).
     """
+    # BLAS threads spin after each call and steal the core the loop runs on (compliant._threads).
+    with single_threaded_blas():
+        return _simulate_arm(sc, Architecture(arch), start, duration, substeps, setup)
+
+
+def _simulate_arm(
+    sc: Any,
+    arch: Architecture,
+    start: Start | None,
+    duration: float | None,
+    substeps: int | None,
+    setup: ArmSetup | None,
+) -> ArmSimulationResult:
     from compliant.simulate.engine import reference_samples
 
-    arch = Architecture(arch)
     setup = arm_setup(sc, arch) if setup is None else setup
     law, contact, arm = setup.law, setup.contact, setup.law.arm
     T = sc.control.sample_time
     dur = sc.simulation.duration if duration is None else duration
     steps = int(round(dur / T)) + 1
-    pdata, ldata = arm.data(), arm.data()
+    # One Pinocchio data for the contact and the law: the Jacobian the contact computes at q is
+    # handed to the law (one forward kinematics per sample, not two).
+    pdata = arm.data()
     if start is None:
         q_start = setup.configuration
         x0 = sc.simulation.initial_position
@@ -390,17 +423,19 @@ def simulate_arm(
     check_dynamics(arm, mj, q)
     m = mj.model
     d = mujoco.MjData(m)
+    qpos, qvel = d.qpos[_block(mj.qpos)], d.qvel[_block(mj.dof)]  # views where contiguous
     d.qpos[mj.qpos] = q
     d.qvel[mj.dof] = v
     ref = reference_samples(Scenario(reference=sc.reference), steps, T)
     refs = [setup.reference(r[1], r[2], r[3]) for r in _unique_rows(ref)]
-    ref_index = _row_index(ref)
+    ref_index = _row_index(ref).tolist()
     w, x, f = contact.wrench(q, v, pdata)
     fs = sc.force_sensor
     rng = np.random.default_rng(sc.simulation.seed)
     bias = fs.bias * setup.direction
-    state = law.initial_state(q, w + bias, ldata) if start.law_state is None else start.law_state
-    idle = law.idle_command(q, ldata)
+    biased = bool(np.any(bias != 0.0))
+    state = law.initial_state(q, w + bias, pdata) if start.law_state is None else start.law_state
+    idle = law.idle_command(q, pdata)
     delay = sc.control.delay_steps
     buffer = [idle.copy() for _ in range(delay)]
     torque = law.interface is Interface.TORQUE
@@ -408,17 +443,33 @@ def simulate_arm(
         d.act[:] = 0.0
         d.act[mj.joint_actuators - (m.nu - m.na)] = idle
     nq = arm.n
-    rec = np.full((steps, 8), np.nan)
-    Q = np.full((steps, nq), np.nan)
-    QD = np.full((steps, nq), np.nan)
-    TAU = np.full((steps, nq), np.nan)
-    JT = np.zeros((steps, nq, 6))
-    qadr = mj.qpos
+    # Per sample, appended (cheaper than a numpy row write): along the axis x, xdot, f_ext,
+    # contact, and for admittance x_c, v_c; per joint q, qdot, the applied command, J^T.
+    X: list[float] = []
+    XD: list[float] = []
+    F: list[float] = []
+    C: list[bool] = []
+    XC: list[float] = []
+    VC: list[float] = []
+    Q: list[np.ndarray] = []
+    QD: list[np.ndarray] = []
+    TAU: list[np.ndarray] = []
+    JT: list[np.ndarray] = []
     servo = law.servo
     servo_ratio = None if servo is None else servo.damping / servo.stiffness
     x_e = contact.position
     ctrl = d.ctrl
-    dof, acts, env_act = mj.dof, mj.joint_actuators, mj.env_actuator
+    joints = d.ctrl[_block(mj.joint_actuators)] if _is_block(mj.joint_actuators) else None
+    acts, env_act = mj.joint_actuators, mj.env_actuator
+    # The state a sample starts from, for re-integrating it where the contact switches in it:
+    # (q, v) where they are MuJoCo's whole state (no activation), else MuJoCo's own copy.
+    light = (
+        m.na == 0
+        and np.array_equal(mj.qpos, np.arange(m.nq))
+        and np.array_equal(mj.dof, np.arange(m.nv))
+    )
+    signature = int(mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    saved = np.empty(mujoco.mj_stateSize(m, signature))
     x_start = x
     limit = sc.simulation.divergence_limit
     switches = 0
@@ -427,79 +478,167 @@ def simulate_arm(
     n_dir = setup.direction
     last = steps - 1
     virtual = arch is Architecture.ADMITTANCE
+    noise = fs.noise_std
     zeros12 = np.zeros(12)
     x, xdot, J = contact.kinematics(q, v, pdata)
     for k in range(steps):
         f = contact.force(x, xdot)
-        meas = f * n_dir + bias
-        if fs.noise_std > 0.0:
-            meas = meas + fs.noise_std * rng.standard_normal() * n_dir
-        cmd, state = law.step(state, q, v, meas, refs[ref_index[k]], ldata)
+        meas = f * n_dir + bias if biased else f * n_dir
+        if noise > 0.0:
+            meas = meas + noise * rng.standard_normal() * n_dir
+        cmd, state = law.step(state, q, v, meas, refs[ref_index[k]], pdata, J)
         if delay:
             buffer.append(cmd)
             applied = buffer.pop(0)
         else:
             applied = cmd
         touching = x > x_e
+        X.append(x)
+        XD.append(xdot)
+        F.append(f)
+        C.append(touching)
         if virtual:
             xc = law.along(state, zeros12)
-            rec[k] = (k * T, x, xdot, f, 0.0, n_dir @ xc[:6], n_dir @ xc[6:], float(touching))
-        else:  # impedance: the command is the reference (filled in after the loop)
-            rec[k, :4] = (k * T, x, xdot, f)
-            rec[k, 7] = float(touching)
-        Q[k], QD[k], JT[k] = q, v, J.T
+            XC.append(n_dir @ xc[:6])
+            VC.append(n_dir @ xc[6:])
+        Q.append(q)
+        QD.append(v)
+        JT.append(J)
         if torque:
-            TAU[k] = applied
-            ctrl[acts] = applied
+            TAU.append(applied)
+            joint_command = applied
         else:
             assert servo is not None
-            TAU[k] = position_servo_torque(servo, arm.effort_limit, q, v, applied)
-            ctrl[acts] = applied[:nq] + servo_ratio * applied[nq:]
+            TAU.append(position_servo_torque(servo, arm.effort_limit, q, v, applied))
+            joint_command = applied[:nq] + servo_ratio * applied[nq:]
+        if joints is not None:
+            joints[:] = joint_command
+        else:
+            ctrl[acts] = joint_command
         if k == last:
             break
-        saved = _save(d)
+        if not light:
+            mujoco.mj_getState(m, d, saved, signature)
         ctrl[env_act] = 1.0 if touching else 0.0
         mujoco.mj_step(m, d, nstep=N)
-        q = d.qpos[qadr].copy()
-        v = d.qvel[dof].copy()
-        if not math.isfinite(float(q.sum() + v.sum())):
-            diverged, reason = k + 1, "the state stopped being finite"
-            break
+        q = qpos.copy()
+        v = qvel.copy()
         x, xdot, J = contact.kinematics(q, v, pdata)
+        # NaN fails these comparisons: a state that stopped being finite stops the run too.
+        if not (abs(x - x_start) <= limit and _bounded(v, 1e4)):
+            diverged = k + 1
+            reason = _divergence(x, x_start, limit, q, v)
+            break
         if (x > x_e) != touching:
+            if light:  # the sample's start: Q[k], QD[k] at t = k T
+                saved[0] = k * T
+                saved[1 : 1 + nq] = Q[k]
+                saved[1 + nq : 1 + 2 * nq] = QD[k]
             _locate(
                 m,
                 d,
-                saved,
-                lambda: contact.coordinate(d.qpos[qadr], pdata) > x_e,
+                (saved, signature),
+                lambda: contact.coordinate(d.qpos[mj.qpos], pdata) > x_e,
                 touching,
                 T,
                 N,
                 env_act,
             )
             switches += 1
-            q = d.qpos[qadr].copy()
-            v = d.qvel[dof].copy()
+            q = qpos.copy()
+            v = qvel.copy()
             x, xdot, J = contact.kinematics(q, v, pdata)
-        if abs(x - x_start) > limit or np.max(np.abs(v)) > 1e4:
-            diverged = k + 1
-            reason = (
-                f"the tool left the divergence limit ({limit:g} from the start along the "
-                "contact axis)"
-                if abs(x - x_start) > limit
-                else "a joint velocity passed 1e4 rad/s"
-            )
-            break
-    end = steps if diverged is None else diverged
-    rec, Q, QD, TAU, JT = rec[:end], Q[:end], QD[:end], TAU[:end], JT[:end]
-    if not virtual:
+            if _diverged(x, x_start, limit, v):
+                diverged = k + 1
+                reason = _divergence(x, x_start, limit, q, v)
+                break
+    end = len(X)
+    rec = np.empty((end, 8))
+    rec[:, 0] = np.arange(end) * T
+    rec[:, 1], rec[:, 2], rec[:, 3], rec[:, 7] = X, XD, F, C
+    if virtual:
+        rec[:, 5], rec[:, 6] = XC, VC
+    else:  # impedance: the command is the reference
         rec[:, 5], rec[:, 6] = ref[:end, 1], ref[:end, 2]
-    G = np.array([pin.computeGeneralizedGravity(arm.model, pdata, arm.q_pin(qk)) for qk in Q])
+    shape = (end, nq)
+    Qa = np.array(Q).reshape(shape)
+    QDa = np.array(QD).reshape(shape)
+    TAUa = np.array(TAU).reshape(shape)
+    JTa = np.array(JT).reshape(end, 6, nq).transpose(0, 2, 1)
+    qp = q_pin_function(arm)
+    G = np.array([pin.computeGeneralizedGravity(arm.model, pdata, qp(qk)) for qk in Qa])
+    G = G.reshape(shape)
     if not torque:
-        TAU = TAU + G  # the hardware's gravity compensation
+        TAUa = TAUa + G  # the hardware's gravity compensation
     # u: the actuator force along n that the joint torques (less gravity) produce.
-    rec[:, 4] = np.einsum("i,kij,kj->k", n_dir, np.linalg.pinv(JT, rcond=1e-10), TAU - G)
-    return _result(sc, arch, arm, rec, Q, QD, TAU, diverged, reason, switches, N)
+    rec[:, 4] = _along_pinv(n_dir, JTa, TAUa - G)
+    return _result(sc, arch, arm, rec, Qa, QDa, TAUa, diverged, reason, switches, N)
+
+
+def _diverged(x: float, x_start: float, limit: float, v: np.ndarray) -> bool:
+    """Whether the run has left its divergence limits (or stopped being finite)."""
+    return not (abs(x - x_start) <= limit and _bounded(v, 1e4))
+
+
+@nb.njit(cache=True)
+def _bounded(v: np.ndarray, bound: float) -> bool:  # pragma: no cover - compiled
+    """``max |v_i| <= bound`` (False where an entry is NaN), without numpy's per-call cost."""
+    for i in range(v.shape[0]):
+        if not abs(v[i]) <= bound:
+            return False
+    return True
+
+
+def _divergence(x: float, x_start: float, limit: float, q: np.ndarray, v: np.ndarray) -> str:
+    """Why a run stopped at a state that left the divergence limits."""
+    if not (math.isfinite(x) and np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
+        return "the state stopped being finite"
+    if abs(x - x_start) > limit:
+        return (
+            f"the tool left the divergence limit ({limit:g} from the start along the contact axis)"
+        )
+    return "a joint velocity passed 1e4 rad/s"
+
+
+def _is_block(addr: np.ndarray) -> bool:
+    """Whether the addresses ``addr`` are consecutive (a slice gives a view of them)."""
+    return len(addr) > 0 and bool(np.all(np.diff(addr) == 1))
+
+
+def _block(addr: np.ndarray) -> Any:
+    """``slice`` over consecutive addresses (numpy then returns a view), else the addresses."""
+    return slice(int(addr[0]), int(addr[-1]) + 1) if _is_block(addr) else addr
+
+
+def _along_pinv(n_dir: np.ndarray, JT: np.ndarray, tau: np.ndarray) -> np.ndarray:
+    """``n . pinv(J^T) tau`` per sample (``JT``: ``(k, n, 6)``, ``tau``: ``(k, n)``).
+
+    ``pinv(J^T) = (J J^T)^-1 J`` for a full-rank ``J`` (6 or more joints): a batched
+    inverse, much cheaper than a batched SVD, where ``cond(J J^T) <= |A|_F |A^-1|_F``
+    is below 1e16 (so that no singular value of ``J`` is below the pseudo-inverse's
+    cut-off, 1e-10 of the largest, and both give the same); elsewhere the
+    pseudo-inverse (``rcond = 1e-10``).
+    """
+    k, nq, _ = JT.shape
+    out = np.empty(k)
+    if k == 0:
+        return out
+    good = np.zeros(k, bool)
+    if nq >= 6:
+        A = np.einsum("kia,kib->kab", JT, JT)
+        try:
+            Ainv = np.linalg.inv(A)
+        except np.linalg.LinAlgError:
+            Ainv = None
+        if Ainv is not None:
+            bound = np.linalg.norm(A, axis=(1, 2)) * np.linalg.norm(Ainv, axis=(1, 2))
+            good = np.isfinite(bound) & (bound < 1e16)
+            Jtau = np.einsum("kia,ki->ka", JT, tau)
+            out[good] = np.einsum("kab,kb->ka", Ainv[good], Jtau[good]) @ n_dir
+    bad = ~good
+    if np.any(bad):
+        out[bad] = np.einsum("i,kij,kj->k", n_dir, np.linalg.pinv(JT[bad], rcond=1e-10), tau[bad])
+    return out
 
 
 def _unique_rows(ref: np.ndarray) -> list[np.ndarray]:
@@ -516,12 +655,8 @@ def _row_index(ref: np.ndarray) -> np.ndarray:
     return np.asarray(rank[inverse.ravel()])
 
 
-def _save(d: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
-    return d.qpos.copy(), d.qvel.copy(), d.act.copy(), float(d.time)
-
-
-def _restore(d: Any, saved: tuple[np.ndarray, np.ndarray, np.ndarray, float]) -> None:
-    d.qpos[:], d.qvel[:], d.act[:], d.time = saved
+def _restore(m: Any, d: Any, saved: tuple[np.ndarray, int]) -> None:
+    mujoco.mj_setState(m, d, saved[0], saved[1])
 
 
 def _integrate(m: Any, d: Any, duration: float, substeps: int, full: float) -> None:
@@ -538,7 +673,7 @@ def _integrate(m: Any, d: Any, duration: float, substeps: int, full: float) -> N
 def _locate(
     m: Any,
     d: Any,
-    saved: tuple[np.ndarray, np.ndarray, np.ndarray, float],
+    saved: tuple[np.ndarray, int],
     inside: Any,
     touching: bool,
     T: float,
@@ -555,17 +690,17 @@ def _locate(
     d.ctrl[env_act] = 1.0 if touching else 0.0
     for _ in range(LOCATE_BITS):
         mid = 0.5 * (lo + hi)
-        _restore(d, saved)
+        _restore(m, d, saved)
         _integrate(m, d, mid, N, T)
         if inside() == touching:
             lo = mid
         else:
             hi = mid
-    _restore(d, saved)
+    _restore(m, d, saved)
     _integrate(m, d, hi, N, T)
     d.ctrl[env_act] = 0.0 if touching else 1.0
     _integrate(m, d, T - hi, N, T)
-    d.time = saved[3] + T
+    d.time = float(saved[0][0]) + T  # mjSTATE_TIME comes first in the state vector
 
 
 def _result(
