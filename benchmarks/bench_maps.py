@@ -5,8 +5,9 @@ servo) in contact over ``environment.stiffness`` (1e2..1e7 N/m, log) x
 ``control.sample_time`` (1e-4..1e-2 s, log), 1000 x 1000 points
 (:func:`compliant.analysis.maps.stability_map`, passivity off), two ways:
 
-- the stable flag alone (``radius=False``): the delta-operator Routh test at
-  every point, eigenvalues only within ``FLAG_BAND`` of the boundary;
+- the stable flag alone (``radius=False``): the plant's ZOH in closed form,
+  the delta-operator Routh test at every point, eigenvalues only within
+  ``FLAG_BAND`` of the boundary;
 - the dense eigenvalue route (``radius=True``): spectral radius and flag at
   every point from the compiled QR iteration.
 
@@ -18,7 +19,9 @@ The obvious alternative, per point (on an evenly spread subsample, same run):
 the plant ``control.ss`` in contact, ``control.sample_system(..., "zoh")``, the
 controller's discrete state space (the library's own law, as a python-control
 system), ``control.feedback`` and ``control.poles``. Both give the same spectral
-radius (checked). Prints points/s of both, the ratio, and the machine.
+radius (checked). Prints, for each, process CPU time per point (the machine is
+shared; CPU time does not count the waits) as points/s per core and on all
+cores, the wall time of this run, the ratios, and the machine.
 
 Run: ``python benchmarks/bench_maps.py [--n 1000] [--baseline 400]``
 """
@@ -102,8 +105,6 @@ def main() -> None:
 
     fast, fwall, fcpu = timed(False)
     m, wall, cpu = timed(True)
-    rate = points / wall
-    frate = points / fwall
     assert fast.spectral_radius is not None and m.spectral_radius is not None
     clear = np.abs(m.spectral_radius - (1 - RADIUS_TOL)) > FLAG_BAND
     flags_differ = int(np.sum(fast.stable[clear] != m.stable[clear]))
@@ -131,10 +132,12 @@ def main() -> None:
     cores = numba.config.NUMBA_NUM_THREADS
 
     def line(name: str, w: float, c: float) -> str:
+        # The machine is shared: process CPU time per point is the figure that
+        # does not depend on what else runs; wall time is shown beside it.
         return (
-            f"  {name:22s}{w:.3f} s wall (best of 3) -> {points / w:,.0f} points/s; "
-            f"{c / points * 1e6:.2f} us CPU per point over all threads "
-            f"(-> {cores * points / c:,.0f} points/s on {cores} idle cores)"
+            f"  {name:22s}{c / points * 1e6:.3f} us CPU per point (best of 3, all threads) -> "
+            f"{points / c:,.0f} points/s per core, {cores * points / c:,.0f} points/s on "
+            f"{cores} idle cores; {w:.3f} s wall here ({points / w:,.0f} points/s)"
         )
 
     print(line("flag-only map:", fwall, fcpu))
@@ -144,9 +147,9 @@ def main() -> None:
         f"{len(pick)} points)"
     )
     print(
-        f"  ratios:               flag-only / dense {frate / rate:.2f} x, "
-        f"flag-only / python-control {frate / base:,.0f} x, dense / python-control "
-        f"{rate / base:,.0f} x"
+        f"  ratios (CPU per point): flag-only / dense {cpu / fcpu:.2f} x, "
+        f"flag-only / python-control {points / fcpu / base:,.0f} x, dense / python-control "
+        f"{points / cpu / base:,.0f} x (python-control: one thread, its wall rate)"
     )
     print(
         f"  agreement:            dense vs python-control: max relative difference of the "

@@ -1,7 +1,8 @@
 """Ahead-of-time kernels (:mod:`compliant._aot`): the calls they serve, same bits as the JIT.
 
 * The argument types of every call the dispatch sites make (single runs of
-  each architecture, the plant's ZOH, a map pass with and without radii) are
+  each architecture, the plant's ZOH, a map pass with and without radii and
+  its 2-state ZOH) are
   the types the extensions are compiled for; a kernel whose arguments change
   fails here with the line to put into ``SIGNATURES``.
 * Where the extensions are built (``pip install .`` or
@@ -26,7 +27,7 @@ import pytest
 from rich.console import Console
 
 from compliant import _aot
-from compliant.analysis import maps
+from compliant.analysis import fastlinalg, maps
 from compliant.analysis.maps import loop_extremes
 from compliant.models import plant
 from compliant.models.batch import ParameterBatch
@@ -64,6 +65,7 @@ def calls(monkeypatch, lesson, cobot) -> dict[str, list[tuple[Any, ...]]]:
         m.setattr(_aot, "compiled", record)
         m.setattr(plant, "compiled", record)
         m.setattr(maps, "compiled", record)
+        m.setattr(fastlinalg, "compiled", record)
         _workload(lesson, cobot)
     return seen
 

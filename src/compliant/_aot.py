@@ -1,8 +1,8 @@
 """Ahead-of-time compiled kernels: the first command needs no JIT compiler.
 
-Numba compiles a kernel on its first call: 20 s or more for the three that
+Numba compiles a kernel on its first call: 20 s or more for the four that
 ``compliant choose`` calls (the single-run simulation loop, the batched matrix
-exponential, the map pass), on every fresh machine. The package's build
+exponential, the map pass and its 2-state plant ZOH), on every fresh machine. The package's build
 (``pip install .``, ``setup.py``) therefore compiles those same functions ahead
 of time with :mod:`numba.pycc`, one extension module each
 (``compliant._aot_<name>``), and calls in the calling thread use them; batches
@@ -48,6 +48,7 @@ KERNELS: dict[str, tuple[str, str, tuple[str, ...]]] = {
         "_loop_extremes",
         ("analysis/loopkernel.py", "analysis/fastlinalg.py"),
     ),
+    "zoh2_range": ("compliant.analysis.fastlinalg", "_zoh2_range", ("analysis/fastlinalg.py",)),
 }
 
 #: Argument types each kernel is compiled for (``repr`` of numba types; the types
@@ -95,6 +96,13 @@ SIGNATURES: dict[str, tuple[str, ...]] = {
         *("Array(float64, 1, 'C', False, aligned=True)",) * 2,
         "Array(int8, 1, 'C', False, aligned=True)",
         "Array(bool, 1, 'C', False, aligned=True)",
+        "int64",
+        "int64",
+    ),
+    "zoh2_range": (
+        *("Array(float64, 3, 'C', False, aligned=True)",) * 2,
+        "Array(float64, 1, 'C', False, aligned=True)",
+        *("Array(float64, 3, 'C', False, aligned=True)",) * 2,
         "int64",
         "int64",
     ),

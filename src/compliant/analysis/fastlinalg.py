@@ -25,6 +25,10 @@ computed eigenvalue is exact for a matrix within ``O(n eps ||A||)`` of the
 input. A matrix on which the iteration does not converge (never seen in the
 tests) is reported with ``ok = False`` and the caller falls back to LAPACK.
 
+Also here, for the same maps: the stable flag without eigenvalues (a Routh
+array in the delta operator, :func:`circle_flags`) and the exact ZOH of a
+2-state plant in closed form (:func:`zoh2`).
+
 All functions are pure numerics and accept any leading batch shape.
 """
 
@@ -35,7 +39,8 @@ import math
 import numba as nb
 import numpy as np
 
-from compliant.models.plant import run_split
+from compliant._aot import compiled
+from compliant.models.plant import SPLIT_CHUNK, run_split
 
 #: Unit roundoff of IEEE double precision (deflation test of ``hqr``).
 _EPS = 2.220446049250313e-16
@@ -369,7 +374,10 @@ def _delta_charpoly(A, T, work, P, c):
             if not math.isfinite(v):
                 return False
             work[i + 1, j + 1] = ((v - 1.0) if i == j else v) / T
-    _balance(work, n)
+    # No balancing: the coefficients do not change under a diagonal similarity,
+    # and the reduction's pivoting copes with the loops' scaling (the flags are
+    # tested under random diagonal similarities of 1e+-9); balancing cost more
+    # than the rest of the test.
     _hessenberg(work, n)
     # La Budde: p_k = (x - h_kk) p_{k-1} - sum_{i<k} h_ik (h_{k,k-1} ... h_{i+1,i}) p_{i-1}.
     for k in range(n + 1):
@@ -461,15 +469,23 @@ def _inside(c, n, T, r, d, R, row0, row1):
 
 
 @nb.njit(cache=True, inline="always")
-def _circle_flag(c, n, T, boundary, band, d, R, row0, row1):
-    """1: every ``|z| < boundary - band``; 0: one ``|z| >= boundary + band``; -1: neither known."""
+def _circle_flag(c, n, T, boundary, band, hint, d, R, row0, row1):
+    """1: every ``|z| < boundary - band``; 0: one ``|z| >= boundary + band``; -1: neither known.
+
+    ``hint`` (the likely answer, e.g. a neighbouring grid point's) picks which
+    circle is tried first, so that a guess that holds costs one Routh array.
+    """
+    if hint == 0:
+        hi = _inside(c, n, T, boundary + band, d, R, row0, row1)
+        if hi == 0:
+            return 0
+        lo = _inside(c, n, T, boundary - band, d, R, row0, row1)
+        return 1 if lo == 1 else -1
     lo = _inside(c, n, T, boundary - band, d, R, row0, row1)
     if lo == 1:
         return 1
     hi = _inside(c, n, T, boundary + band, d, R, row0, row1)
-    if hi == 0 and lo == 0:
-        return 0
-    return -1
+    return 0 if hi == 0 else -1
 
 
 @nb.njit(cache=True, nogil=True)
@@ -487,7 +503,7 @@ def _circle_range(A, T, boundary, band, flag, start, stop):
         if not _delta_charpoly(A[b], T[b], work, P, c):
             flag[b] = -1
         else:
-            flag[b] = _circle_flag(c, n, T[b], boundary, band, d, R, row0, row1)
+            flag[b] = _circle_flag(c, n, T[b], boundary, band, 1, d, R, row0, row1)
 
 
 def circle_flags(
@@ -525,6 +541,189 @@ def circle_flags(
     if N:
         run_split(N, lambda a, b: _circle_range(flat, T, boundary, band, flag, a, b))
     return flag.reshape(batch)
+
+
+# ------------------------------------------------ exact ZOH of a 2-state plant
+#
+# A real 2 x 2 matrix is ``A = sigma I + N`` with ``sigma = tr(A) / 2`` and a
+# trace-free ``N``, for which ``N^2 = q I``, ``q = sigma^2 - det(A)``
+# (Cayley-Hamilton). Every analytic function of ``A`` is then ``x I + y N``
+# with two scalars, and products stay in that form:
+# ``(x1 I + y1 N)(x2 I + y2 N) = (x1 x2 + q y1 y2) I + (x1 y2 + x2 y1) N``.
+# The ZOH ``Phi = e^{A T}``, ``Gamma = F B`` with ``F = int_0^T e^{A t} dt``
+# is computed in that algebra by scaling and squaring (Moler and Van Loan,
+# "Nineteen dubious ways...", SIAM Review 45(1), 2003, method 3): the Taylor
+# series of ``E = Phi - I`` and ``F`` at ``h = T / 2^s`` with
+# ``(|sigma| + sqrt|q|) h <= 1/2`` (both eigenvalues ``sigma +- sqrt(q)`` are
+# within that bound, and the scalars depend on ``sigma, q`` only, so the
+# truncation error is below ``0.5^16 / 16!`` of the leading term whatever the
+# non-normality of ``N``), then ``s`` doublings ``F(2h) = (2 I + E) F``,
+# ``E(2h) = 2 E + E^2``. ``E`` is carried instead of ``Phi`` while it is small,
+# so that ``(Phi - I) / T``, what the delta-operator test reads, keeps its
+# relative accuracy as ``T -> 0``; once ``|E| > 1/4`` the doublings square
+# ``Phi`` itself. Two scalars per matrix instead of a 3 x 3 Pade step: about
+# 1/20 of the cost of the general exponential.
+
+_ZOH2_TERMS = 16
+
+
+@nb.njit(cache=True, inline="always")
+def _phi1(z):
+    """``(e^z - 1) / z`` of a real ``z`` (1 at 0)."""
+    return math.expm1(z) / z if z != 0.0 else 1.0
+
+
+@nb.njit(cache=True, inline="always")
+def _zoh2_scalars(sigma, q, det, T):
+    """``(ex, ey, fx, fy)``: ``e^{AT} - I = ex I + ey N`` and ``F = fx I + fy N``."""
+    rho = abs(sigma) + math.sqrt(abs(q))
+    if not math.isfinite(rho * T):
+        return np.nan, np.nan, np.nan, np.nan
+    u = q * T * T
+    if u >= 0.25:
+        # Real eigenvalues at least 1/T apart: lambda = sigma -+ sqrt(q), the one
+        # of smaller magnitude from det = lambda_1 lambda_2 (no cancellation).
+        r = math.sqrt(q)
+        big = sigma - r if sigma < 0.0 else sigma + r
+        small = det / big
+        e1 = math.expm1(big * T)
+        e2 = math.expm1(small * T)
+        p1 = T * _phi1(big * T)
+        p2 = T * _phi1(small * T)
+        sgn = -1.0 if sigma < 0.0 else 1.0  # big = sigma + sgn r
+        ex = 0.5 * (e1 + e2)
+        ey = sgn * (e1 - e2) / (2.0 * r)
+        return ex, ey, 0.5 * (p1 + p2), sgn * (p1 - p2) / (2.0 * r)
+    if u <= -0.25:
+        # Complex pair sigma +- j w, w T >= 1/2: e^{AT} = e^{sigma T} (cos wT I + sin wT / w N).
+        w = math.sqrt(-q)
+        g = math.exp(sigma * T)
+        c = math.cos(w * T)
+        sn = math.sin(w * T)
+        ex = math.expm1(sigma * T) * c - 2.0 * math.sin(0.5 * w * T) ** 2  # g c - 1
+        ey = g * sn / w
+        # F = int_0^T e^{A t} dt: fx + j w fy = (e^{lambda T} - 1) / lambda, lambda = sigma + j w.
+        den = sigma * sigma + w * w
+        fx = (ex * sigma + g * sn * w) / den
+        fy = (g * sn * sigma - ex * w) / (den * w)
+        return ex, ey, fx, fy
+    # |q| T^2 < 1/4: nearly equal eigenvalues. Taylor series of E and F at
+    # h = T / 2^s with (|sigma| + sqrt|q|) h <= 1/2, then s doublings.
+    s = 0
+    if rho * T > 0.5:
+        s = int(math.ceil(math.log2(rho * T / 0.5)))
+        while rho * math.ldexp(T, -s) > 0.5:
+            s += 1
+    h = math.ldexp(T, -s)
+    tx, ty = 1.0, 0.0  # term_k = (A h)^k / k!  as  tx I + ty N
+    ex, ey = 0.0, 0.0
+    fx, fy = h, 0.0  # F = h sum term_k / (k + 1)
+    sh = sigma * h
+    for k in range(1, _ZOH2_TERMS + 1):
+        nx = (tx * sh + ty * q * h) / k
+        ny = (tx * h + ty * sh) / k
+        tx, ty = nx, ny
+        ex += tx
+        ey += ty
+        fx += h * tx / (k + 1)
+        fy += h * ty / (k + 1)
+    small_e = True
+    for _ in range(s):
+        if small_e and abs(ex) + math.sqrt(abs(q)) * abs(ey) > 0.25:
+            small_e = False
+            ex += 1.0  # from here on (ex, ey) is Phi itself
+        if small_e:
+            # F <- (2 I + E) F,  E <- 2 E + E^2
+            nfx = 2.0 * fx + ex * fx + q * ey * fy
+            nfy = 2.0 * fy + ex * fy + ey * fx
+            nex = 2.0 * ex + ex * ex + q * ey * ey
+            ney = 2.0 * ey + 2.0 * ex * ey
+        else:
+            # F <- (I + Phi) F,  Phi <- Phi^2
+            nfx = fx + ex * fx + q * ey * fy
+            nfy = fy + ex * fy + ey * fx
+            nex = ex * ex + q * ey * ey
+            ney = 2.0 * ex * ey
+        fx, fy, ex, ey = nfx, nfy, nex, ney
+    if not small_e:
+        ex -= 1.0
+    return ex, ey, fx, fy
+
+
+@nb.njit(cache=True, nogil=True)
+def _zoh2_range(A, B, T, Phi, G, start, stop):
+    """``Phi[b], G[b]``: the exact ZOH of ``x' = A[b] x + B[b] u`` over ``T[b]``, 2 states."""
+    m = B.shape[2]
+    for b in range(start, stop):
+        a11 = A[b, 0, 0]
+        a12 = A[b, 0, 1]
+        a21 = A[b, 1, 0]
+        a22 = A[b, 1, 1]
+        sigma = 0.5 * (a11 + a22)
+        n11 = a11 - sigma
+        q = n11 * n11 + a12 * a21
+        det = a11 * a22 - a12 * a21
+        ex, ey, fx, fy = _zoh2_scalars(sigma, q, det, T[b])
+        Phi[b, 0, 0] = 1.0 + ex + ey * n11
+        Phi[b, 0, 1] = ey * a12
+        Phi[b, 1, 0] = ey * a21
+        Phi[b, 1, 1] = 1.0 + ex - ey * n11
+        f11 = fx + fy * n11
+        f12 = fy * a12
+        f21 = fy * a21
+        f22 = fx - fy * n11
+        for j in range(m):
+            b1 = B[b, 0, j]
+            b2 = B[b, 1, j]
+            G[b, 0, j] = f11 * b1 + f12 * b2
+            G[b, 1, j] = f21 * b1 + f22 * b2
+
+
+def zoh2(
+    A: np.ndarray, B: np.ndarray, sample_time: np.ndarray | float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Exact ZOH ``(Phi, Gamma)`` of ``x' = A x + B u`` for 2-state systems, batched.
+
+    The same quantities as :func:`compliant.models.plant.zoh_discretize`
+    (``Phi = e^{A T}``, ``Gamma = int_0^T e^{A t} dt B``), from the two-scalar
+    algebra of 2 x 2 matrices (see the section above), about 20 times faster.
+
+    Parameters
+    ----------
+    A : array_like, shape ``S_A + (2, 2)``
+        Real continuous system matrices, 1/s.
+    B : array_like, shape ``S_B + (2, m)``
+        Input matrices.
+    sample_time : float or array_like, shape ``S_T``
+        ``T > 0``, s.
+
+    Returns
+    -------
+    Phi : ndarray, shape ``S + (2, 2)``
+    Gamma : ndarray, shape ``S + (2, m)``
+        ``S`` is the broadcast of ``S_A``, ``S_B`` and ``S_T``; non-finite
+        where the exponential overflows.
+    """
+    A = np.asarray(A, float)
+    B = np.asarray(B, float)
+    T = np.asarray(sample_time, float)
+    if A.shape[-2:] != (2, 2) or B.shape[-2] != 2:
+        raise ValueError(f"zoh2 needs 2 x 2 systems, got A {A.shape} and B {B.shape}")
+    S = np.broadcast_shapes(A.shape[:-2], B.shape[:-2], T.shape)
+    m = B.shape[-1]
+    N = int(np.prod(S)) if S else 1
+    fa = np.ascontiguousarray(np.broadcast_to(A, S + (2, 2)).reshape(N, 2, 2))
+    fb = np.ascontiguousarray(np.broadcast_to(B, S + (2, m)).reshape(N, 2, m))
+    ft = np.ascontiguousarray(np.broadcast_to(T, S).reshape(N))
+    Phi = np.empty((N, 2, 2))
+    G = np.empty((N, 2, m))
+    args = (fa, fb, ft, Phi, G)
+    aot = compiled("zoh2_range", (*args, 0, N)) if N < 2 * SPLIT_CHUNK else None
+    if aot is not None:
+        aot(*args, 0, N)
+    elif N:
+        run_split(N, lambda a, b: _zoh2_range(*args, a, b))
+    return Phi.reshape(S + (2, 2)), G.reshape(S + (2, m))
 
 
 def _stack(A: np.ndarray) -> tuple[np.ndarray, tuple[int, ...]]:

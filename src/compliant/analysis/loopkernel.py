@@ -19,32 +19,40 @@ from compliant.analysis.fastlinalg import (
 
 
 @nb.njit(cache=True)
-def _assemble_into(Acl, Phi, Gw, Mp, A, B, C, D, E, d, ED, Wp, Wq):
-    """``Acl`` of one phase, exactly as ``loops._assemble`` builds it."""
-    n_p = Phi.shape[0]
-    n_w = Gw.shape[1]
-    n_q = A.shape[0]
+def _controller_products(C, D, E, ED, Wq):
+    """``ED = E D`` and ``Wq = E C``: the controller's part of the command row."""
+    n_w = E.shape[0]
     n_y = C.shape[0]
-    n = Acl.shape[0]
-    for i in range(n):
-        for j in range(n):
-            Acl[i, j] = 0.0
+    n_q = C.shape[1]
     for i in range(n_w):
         for j in range(6):
             acc = 0.0
             for k in range(n_y):
                 acc += E[i, k] * D[k, j]
             ED[i, j] = acc
-        for j in range(n_p):
-            acc = 0.0
-            for k in range(6):
-                acc += ED[i, k] * Mp[k, j]
-            Wp[i, j] = acc
         for j in range(n_q):
             acc = 0.0
             for k in range(n_y):
                 acc += E[i, k] * C[k, j]
             Wq[i, j] = acc
+
+
+@nb.njit(cache=True)
+def _assemble_with(Acl, Phi, Gw, Mp, A, B, d, ED, Wp, Wq):
+    """``Acl`` of one phase from the controller products of :func:`_controller_products`."""
+    n_p = Phi.shape[0]
+    n_w = Gw.shape[1]
+    n_q = A.shape[0]
+    n = Acl.shape[0]
+    for i in range(n):
+        for j in range(n):
+            Acl[i, j] = 0.0
+    for i in range(n_w):
+        for j in range(n_p):
+            acc = 0.0
+            for k in range(6):
+                acc += ED[i, k] * Mp[k, j]
+            Wp[i, j] = acc
     for i in range(n_q):
         for j in range(n_p):
             acc = 0.0
@@ -80,6 +88,13 @@ def _assemble_into(Acl, Phi, Gw, Mp, A, B, C, D, E, d, ED, Wp, Wq):
     for s in range(1, d):
         for k in range(n_w):
             Acl[r0 + s * n_w + k, r0 + (s - 1) * n_w + k] = 1.0
+
+
+@nb.njit(cache=True)
+def _assemble_into(Acl, Phi, Gw, Mp, A, B, C, D, E, d, ED, Wp, Wq):
+    """``Acl`` of one phase, exactly as ``loops._assemble`` builds it."""
+    _controller_products(C, D, E, ED, Wq)
+    _assemble_with(Acl, Phi, Gw, Mp, A, B, d, ED, Wp, Wq)
 
 
 @nb.njit(cache=True, nogil=True)
@@ -138,26 +153,17 @@ def _loop_extremes(
     ED = np.zeros((n_w, 6))
     Wp = np.zeros((n_w, n_p))
     Wq = np.zeros((n_w, n_q))
+    last_c = -1
+    hint = 1
     for b in range(start, stop):
         p = ip[b]
         m = im[b]
         c = ic[b]
         if not periodic:
-            _assemble_into(
-                M,
-                Phi[p],
-                Gw[p],
-                Mp[m],
-                Ac[c, 0],
-                Bc[c, 0],
-                Cc[c, 0],
-                Dc[c, 0],
-                Ec[c, 0],
-                d,
-                ED,
-                Wp,
-                Wq,
-            )
+            if c != last_c:  # neighbouring points mostly share the controller
+                _controller_products(Cc[c, 0], Dc[c, 0], Ec[c, 0], ED, Wq)
+                last_c = c
+            _assemble_with(M, Phi[p], Gw[p], Mp[m], Ac[c, 0], Bc[c, 0], d, ED, Wp, Wq)
         else:
             for ph in range(P):
                 _assemble_into(
@@ -193,8 +199,9 @@ def _loop_extremes(
         if fast:
             f = -1
             if _delta_charpoly(M, T[b], work, P2, cp):
-                f = _circle_flag(cp, n, T[b], boundary, band, d1, R1, row0, row1)
+                f = _circle_flag(cp, n, T[b], boundary, band, hint, d1, R1, row0, row1)
             if f >= 0:
+                hint = f
                 flag[b] = f
                 ok[b] = True
                 radius[b] = np.nan

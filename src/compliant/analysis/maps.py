@@ -34,9 +34,10 @@ of the loop), ``control.hybrid_duty`` (the schedule), and the keys of
 :data:`compliant.models.batch.STRUCTURAL_ZERO` (a torque loop or filter exists
 or not: grouped by ``value > 0``). Inside a group the per-point work is one
 compiled pass (:func:`loop_extremes`): the plant's exact ZOH for the points'
-own plant numbers, the controller's matrices only over the keys they depend
-on (broadcasting), the loop assembled as ``closed_loop`` assembles it, and
-its eigenvalues. A map that needs only the stable flag (``radius=False``)
+own plant numbers (in closed form for a plant of two states,
+:func:`compliant.analysis.fastlinalg.zoh2`), the controller's matrices only
+over the keys they depend on (broadcasting), the loop assembled as
+``closed_loop`` assembles it, and its eigenvalues. A map that needs only the stable flag (``radius=False``)
 skips the eigenvalues wherever an eigenvalue-free test decides: the Routh
 array of the loop's characteristic polynomial in the delta operator
 ``(z - 1) / T_s`` (:func:`compliant.analysis.fastlinalg.circle_flags`), asked
@@ -61,6 +62,7 @@ import numpy as np
 
 from compliant._aot import compiled
 from compliant._threads import single_threaded_blas
+from compliant.analysis.fastlinalg import zoh2
 from compliant.analysis.loopkernel import _loop_extremes
 from compliant.analysis.loops import _measurement_map
 from compliant.controllers.base import architecture
@@ -544,7 +546,11 @@ def loop_extremes(
     Ap, Bp = mode_matrices(structure, par, contact, 0)
     n_p, n_w = Ap.shape[-1], len(structure.inputs)
     Bw = Bp[..., :n_w]
-    if sampled:
+    if sampled and n_p == 2:
+        # Two plant states (ideal torque loop, position servo): the ZOH in closed
+        # form, a twentieth of the general exponential's cost.
+        Phi, Gw = zoh2(Ap, Bw, pb.get("control.sample_time"))
+    elif sampled:
         Phi, Gw = zoh_discretize(Ap, Bw, pb.get("control.sample_time"))
     else:
         Phi, Gw = Ap, np.broadcast_to(Bw, Ap.shape[:-2] + Bw.shape[-2:])
