@@ -37,14 +37,15 @@ compiled pass (:func:`loop_extremes`): the plant's exact ZOH for the points'
 own plant numbers (in closed form for a plant of two states,
 :func:`compliant.analysis.fastlinalg.zoh2`), the controller's matrices only
 over the keys they depend on (broadcasting), the loop assembled as
-``closed_loop`` assembles it, and its eigenvalues. A map that needs only the stable flag (``radius=False``)
-skips the eigenvalues wherever an eigenvalue-free test decides: the Routh
-array of the loop's characteristic polynomial in the delta operator
-``(z - 1) / T_s`` (:func:`compliant.analysis.fastlinalg.circle_flags`), asked
-whether every eigenvalue is inside ``1 - RADIUS_TOL -+ FLAG_BAND``; a point
-between the two circles, or one the test cannot decide in rounding, gets its
-eigenvalues as before, so the flag is that of the eigenvalues except within
-``FLAG_BAND`` of the boundary, where it is theirs exactly.
+``closed_loop`` assembles it, and its eigenvalues. A map that needs only the
+stable flag (``radius=False``) skips the eigenvalues wherever an
+eigenvalue-free test decides: the Routh array of the loop's characteristic
+polynomial in the delta operator ``(z - 1) / T_s``
+(:func:`compliant.analysis.fastlinalg.circle_flags`), asked whether every
+eigenvalue is inside ``1 - RADIUS_TOL -+ FLAG_BAND``; a point between the two
+circles, or one the test cannot decide in rounding, gets its eigenvalues as
+before, so the flag is that of the eigenvalues except within ``FLAG_BAND`` of
+the boundary, where it is theirs exactly.
 
 Passive flags come from :func:`compliant.analysis.port.passive_flags` (the
 port of the robot alone, so they do not depend on the environment).
