@@ -449,10 +449,7 @@ class ReductionCheck:
     @property
     def limit_error(self) -> float | None:
         """``reduced / full - 1`` of the largest stable ``K_e`` (None where either has none)."""
-        a, b = self.reduced_limit.stiffness, self.full_limit.stiffness
-        if a is None or b is None:
-            return None
-        return a / b - 1.0
+        return limit_error(self.reduced_limit, self.full_limit)
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -472,17 +469,45 @@ def reduced_stiffness_limit(
     from compliant.analysis.limits import limits
 
     lim = limits(one, arch, "environment.stiffness", low, high, passive=False, scan=65)
-    iv = lim.stable_intervals
+    return stiffness_limit_of(lim.stable_intervals, low, high)
+
+
+def stiffness_limit_of(intervals: Any, low: float, high: float) -> StiffnessLimit:
+    """The largest stable ``K_e`` from a 1-DOF ``limits`` result's stable intervals on ``[low,
+    high]``: the top of the interval that starts at ``low`` (None if none does)."""
+    iv = [tuple(map(float, i)) for i in intervals]
     if not iv or iv[0][0] > low * (1.0 + 1e-9):
         return StiffnessLimit(None, False, low, high)
     top = iv[0][1]
     return StiffnessLimit(top, top >= high * (1.0 - 1e-9), low, high)
 
 
+def limit_error(reduced: StiffnessLimit, full: StiffnessLimit) -> float | None:
+    """``reduced / full - 1`` of the largest stable ``K_e`` (None where either has none)."""
+    a, b = reduced.stiffness, full.stiffness
+    if a is None or b is None:
+        return None
+    return a / b - 1.0
+
+
 def reduction_check(
     sc: Any, arch: Architecture | str, low: float = 1.0, high: float = 1e9, points: int = 19
 ) -> ReductionCheck:
     """The contact axis' per-axis reduction against the full loop (module docstring)."""
+    radius, reduced_limit = contact_axis_reduction(sc, arch, low, high)
+    return ReductionCheck(
+        full=linearize(sc, arch).spectral_radius,
+        reduced=radius,
+        full_limit=largest_stable_stiffness(sc, arch, low, high, points),
+        reduced_limit=reduced_limit,
+    )
+
+
+def contact_axis_reduction(
+    sc: Any, arch: Architecture | str, low: float = 1.0, high: float = 1e9
+) -> tuple[float, StiffnessLimit]:
+    """The contact axis' 1-DOF reduction alone: its sampled spectral radius (at the scenario's
+    ``K_e``) and its largest stable ``K_e`` on ``[low, high]``."""
     from compliant.analysis.summary import analyze_architecture
     from compliant.models.reduction import axis_scenario, reduce_scenario
 
@@ -495,15 +520,17 @@ def reduction_check(
     reduced = analyze_architecture(one, arch).sampled
     if reduced is None:
         raise ParameterError(f"{arch.value}: the 1-DOF reduction has no sampled loop")
-    return ReductionCheck(
-        full=linearize(sc, arch).spectral_radius,
-        reduced=float(reduced.spectral_radius),
-        full_limit=largest_stable_stiffness(sc, arch, low, high, points),
-        reduced_limit=reduced_stiffness_limit(one, arch, low, high),
-    )
+    return float(reduced.spectral_radius), reduced_stiffness_limit(one, arch, low, high)
 
 
-def full_arm_check(sc: Any, reduced: dict[str, float | None] | None = None) -> dict[str, Any]:
+def full_arm_check(
+    sc: Any,
+    reduced: dict[str, float | None] | None = None,
+    *,
+    architectures: tuple[Architecture, ...] = (Architecture.IMPEDANCE, Architecture.ADMITTANCE),
+    stiffness_range: tuple[float, float] | None = None,
+    reduced_limits: dict[str, StiffnessLimit] | None = None,
+) -> dict[str, Any]:
     """The linearised full loop per architecture, beside the per-axis reduction.
 
     Parameters
@@ -511,21 +538,34 @@ def full_arm_check(sc: Any, reduced: dict[str, float | None] | None = None) -> d
     sc : ArmScenario
     reduced : dict, optional
         The per-axis reduction's spectral radius per architecture (its worst
-        axis, as the per-axis analysis gives it); shown beside the full loop's
-        with the difference.
+        axis, as the per-axis analysis gives it, or the contact axis'); shown
+        beside the full loop's with the difference.
+    architectures : tuple of Architecture
+        Which laws (one that has no whole-arm form is ``feasible: False`` with why).
+    stiffness_range : (float, float), optional
+        ``[low, high]`` (N/m or N m/rad): also the full loop's largest stable
+        ``K_e`` there (:func:`largest_stable_stiffness`), and beside it the
+        reduction's from ``reduced_limits`` with their error.
 
     Returns
     -------
     dict
         Per architecture: ``{"feasible": False, "reason"}``, or ``{"feasible": True}``
         with :meth:`ArmLoop.to_dict` and, where ``reduced`` has it,
-        ``"reduced_spectral_radius"`` and ``"reduction_error"`` (reduced minus full).
+        ``"reduced_spectral_radius"`` and ``"reduction_error"`` (reduced minus full);
+        with ``stiffness_range``, ``"largest_stable_stiffness"``: ``{"full", "unbounded",
+        "range"}`` and, where ``reduced_limits`` has it, ``"reduced"``,
+        ``"reduced_unbounded"`` and ``"reduction_error"`` (reduced / full - 1).
     """
     out: dict[str, Any] = {}
-    for arch in (Architecture.IMPEDANCE, Architecture.ADMITTANCE):
+    for arch in architectures:
+        arch = Architecture(arch)
         try:
             setup = arm_setup(sc, arch)
             loop = linearize(sc, arch, setup)
+            lim = None
+            if stiffness_range is not None:
+                lim = largest_stable_stiffness(sc, arch, *stiffness_range)
         except ParameterError as e:
             out[arch.value] = {"feasible": False, "reason": str(e)}
             continue
@@ -534,5 +574,19 @@ def full_arm_check(sc: Any, reduced: dict[str, float | None] | None = None) -> d
         if r is not None:
             d["reduced_spectral_radius"] = r
             d["reduction_error"] = r - loop.spectral_radius
+        if lim is not None:
+            k: dict[str, Any] = {
+                "full": lim.stiffness,
+                "unbounded": lim.unbounded,
+                "range": [lim.low, lim.high],
+            }
+            rl = None if reduced_limits is None else reduced_limits.get(arch.value)
+            if rl is not None:
+                k |= {
+                    "reduced": rl.stiffness,
+                    "reduced_unbounded": rl.unbounded,
+                    "reduction_error": limit_error(rl, lim),
+                }
+            d["largest_stable_stiffness"] = k
         out[arch.value] = d
     return out

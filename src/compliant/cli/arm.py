@@ -267,7 +267,8 @@ def print_full_check(full: dict[str, Any], n: int) -> None:
         dom = d["dominant"]
         joint = 1 + max(range(n), key=lambda i: d["dominant_joints"][i])
         line = (
-            f"full arm check ({arch}, {n} joints, linearised at rest in contact): "
+            f"full arm check ({arch}, {n} joint{'' if n == 1 else 's'}, linearised at rest in "
+            "contact): "
             f"spectral radius {d['spectral_radius']:.6f}, "
             f"{'stable' if d['stable'] else 'UNSTABLE'}"
         )
@@ -280,6 +281,34 @@ def print_full_check(full: dict[str, Any], n: int) -> None:
                 f"(reduction error {d['reduction_error']:+.2g})"
             )
         out.print(line, markup=False)
+        k = d.get("largest_stable_stiffness")
+        if k is not None:
+            out.print(_stiffness_line(arch, k), markup=False)
+
+
+def _stiffness_line(arch: str, k: dict[str, Any]) -> str:
+    """The full loop's largest stable ``K_e`` beside the contact axis' own, with the error."""
+
+    def edge(v: float | None, unbounded: bool) -> str:
+        if v is None:
+            return "none (unstable at the bottom of the range)"
+        return f">= {v:.4g} (stable over the whole range)" if unbounded else f"{v:.4g}"
+
+    lo, hi = k["range"]
+    line = (
+        f"full arm check ({arch}): largest stable environment.stiffness in [{lo:.4g}, {hi:.4g}]: "
+        f"{edge(k['full'], k['unbounded'])}"
+    )
+    if "reduced" in k:
+        line += f"; contact axis alone {edge(k['reduced'], k['reduced_unbounded'])}"
+        err_ = k["reduction_error"]
+        if err_ is not None:
+            # An edge at the top of the range is a lower bound: so is (or bounds) the error.
+            bound = {(True, False): ">= ", (False, True): "<= "}.get(
+                (k["reduced_unbounded"], k["unbounded"]), ""
+            )
+            line += f" (reduction error {bound}{err_:+.3g}: reduced / full - 1)"
+    return line
 
 
 @app.command("workspace")
@@ -677,8 +706,16 @@ def limits_arm(
     axes: tuple[str, ...],
     evaluate: Callable[[Scenario], dict[str, Any]],
     as_json: bool,
+    architecture: str | None = None,
+    param: str | None = None,
+    sampled: bool = True,
 ) -> None:
-    """`limits` on an arm: each axis' intervals (an axis the key cannot vary on says why)."""
+    """`limits` on an arm: each axis' intervals (an axis the key cannot vary on says why).
+
+    Then the full arm check for ``architecture``: the linearised n-joint loop at the
+    scenario's values and, for ``environment.stiffness``, its largest stable ``K_e`` over
+    the contact axis' range beside the contact axis' own (sampled time), with the error.
+    """
 
     def guarded_one(one: Scenario) -> dict[str, Any] | str:
         try:
@@ -687,11 +724,15 @@ def limits_arm(
             return str(e)
 
     res = run_axes(sc, axes, guarded_one)  # type: ignore[arg-type]
+    full = (
+        None if architecture is None else _limits_full_check(sc, res, architecture, param, sampled)
+    )
+    summary = arm_header(sc) | ({} if full is None else {"full_arm_check": full})
     if as_json:
         print_json(
             {
                 "axes": {k: ({"reason": v} if isinstance(v, str) else v) for k, v in res.items()},
-                "arm": arm_header(sc),
+                "arm": summary,
             }
         )
         return
@@ -716,6 +757,41 @@ def limits_arm(
             fmt(d["passive_intervals"]),
         )
     out.print(t)
+    if full is not None:
+        print_full_check(full, sc.arm.n)
+
+
+def _limits_full_check(
+    sc: ArmScenario,
+    res: dict[str, Any],
+    architecture: str,
+    param: str | None,
+    sampled: bool,
+) -> dict[str, Any]:
+    """`limits`' full arm check (:func:`limits_arm`)."""
+    from compliant.analysis.arm_loop import full_arm_check, stiffness_limit_of
+    from compliant.analysis.limits import default_range
+    from compliant.models.parameters import Architecture
+    from compliant.models.reduction import axis_scenarios
+
+    arch = Architecture(architecture)
+    if param != "environment.stiffness":
+        return full_arm_check(sc, architectures=(arch,))
+    contact = AXES[sc.contact.axis]
+    d = res.get(contact)
+    if isinstance(d, dict):
+        low, high = (float(v) for v in d["range"])
+    else:  # the contact axis not among --axis (or no 1-DOF model): its default range
+        one = axis_scenarios(sc)[contact]
+        if isinstance(one, str):
+            return full_arm_check(sc, architectures=(arch,))
+        low, high = default_range(one, param)
+    reduced = None
+    if isinstance(d, dict) and sampled:
+        reduced = {arch.value: stiffness_limit_of(d["stable_intervals"], low, high)}
+    return full_arm_check(
+        sc, architectures=(arch,), stiffness_range=(low, high), reduced_limits=reduced
+    )
 
 
 def one_axis(file: Path, axis: str | None) -> tuple[Scenario, tuple[ArmScenario, str] | None]:

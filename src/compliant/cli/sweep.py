@@ -535,7 +535,15 @@ def limits(
     loaded = load_any(file)
     with open_executor(where) as ex:  # one cluster for every axis of an arm
         if not isinstance(loaded, Scenario):  # an arm: each axis' 1-DOF limits
-            limits_arm(loaded, parse_axes(axis), lambda one: as_dict(*run_one(one)), as_json)
+            limits_arm(
+                loaded,
+                parse_axes(axis),
+                lambda one: as_dict(*run_one(one)),
+                as_json,
+                architecture=architecture,
+                param=param,
+                sampled=sampled,
+            )
             return
         scenario = loaded
         arch, res = run_one(scenario)
