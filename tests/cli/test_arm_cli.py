@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -188,6 +190,28 @@ def test_report_has_the_arm_section(tmp_path):
     assert re.search(r"Worst configuration: #0, q = \[0.000, -0.785", arm)
     assert "axis rz (impedance)" in arm
     assert page.index('id="arm"') < page.index('id="verdict-section"')
+    # The full arm check beside the contact axis alone: the whole arm's wrist mode is unstable
+    # (held to MuJoCo in tests/analysis/test_arm_loop.py) while the contact axis' 1-DOF loop
+    # is stable; K_e edges over [1, 1e9].
+    from compliant.analysis.arm_loop import contact_axis_reduction, linearize
+
+    sc = load_arm_scenario(path)
+    full = linearize(sc, "impedance")
+    rho, lim = contact_axis_reduction(sc, "impedance", 1.0, 1e9)
+    cells = re.findall(r"<td>(.*?)</td>", arm[arm.index('id="arm-full"') :])
+    assert cells[:9] == [
+        "impedance",
+        f"{full.spectral_radius:.6f}",
+        "NO",
+        f"{full.dominant.frequency / (2 * math.pi):.4g} Hz, joint 7",
+        f"{rho:.6f}",
+        f"{rho - full.spectral_radius:+.2g}",
+        "none (unstable at 1)",
+        f"{lim.stiffness:.4g}",
+        "-",
+    ]
+    assert not full.stable and rho < 1.0
+    assert cells[9] == "admittance" and "needs a measured wrench" in cells[10]
 
 
 def test_sweep_on_an_arm_axis_equals_the_sweep_of_its_1dof_scenario(tmp_path):

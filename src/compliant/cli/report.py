@@ -35,8 +35,21 @@ def _arm_report(arm: ArmScenario, quick: bool) -> tuple[Scenario, str]:
         raise ParameterError(f"report: the contact axis has no 1-DOF model: {one}")
     if quick and arm.configurations.shape[0] > 200:
         arm = replace(arm, configurations=arm.configurations[:200])
-    html = arm_section(arm_properties(arm), workspace(arm), arm.contact.name)
+    html = arm_section(arm_properties(arm), workspace(arm), arm.contact.name, _full_check(arm))
     return one, html
+
+
+def _full_check(arm: ArmScenario) -> dict[str, object]:
+    """The full arm check beside the contact axis' reduction, over ``K_e`` in [1, 1e9]."""
+    from compliant.analysis.arm_loop import contact_axis_reduction, full_arm_check
+
+    reduced, limits = {}, {}
+    for arch in ("impedance", "admittance"):
+        try:
+            reduced[arch], limits[arch] = contact_axis_reduction(arm, arch, 1.0, 1e9)
+        except ParameterError:
+            continue
+    return full_arm_check(arm, dict(reduced), stiffness_range=(1.0, 1e9), reduced_limits=limits)
 
 
 @contextlib.contextmanager

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import math
+from typing import Any
+
 import numpy as np
 
 from compliant.analysis.arm import QUANTITIES, ArmProperties, unit
@@ -11,8 +14,68 @@ from compliant.report.figures import to_svg
 from compliant.report.html import _e, _num, _table, scope_ids
 
 
-def arm_section(props: ArmProperties, wmap: WorkspaceMap, contact_report_axis: str) -> str:
-    """HTML of the arm section (a ``<section id="arm">``)."""
+def full_check_table(full: dict[str, Any], n: int) -> str:
+    """The full arm check (:func:`compliant.analysis.arm_loop.full_arm_check`, with the
+    contact axis' reduction and ``stiffness_range``) as a table: one row per architecture."""
+
+    def edge(v: float | None, unbounded: bool, low: float) -> str:
+        if v is None:
+            return f"none (unstable at {_num(low)})"
+        return f"&ge; {_num(v)}" if unbounded else _num(v)
+
+    rows = []
+    for arch, d in full.items():
+        if not d["feasible"]:
+            rows.append([_e(arch), _e(d["reason"])] + [""] * 7)
+            continue
+        dom = d["dominant"]
+        mode = "-"
+        if dom is not None:
+            joint = 1 + max(range(n), key=lambda i: d["dominant_joints"][i])
+            mode = f"{_num(dom['frequency'] / (2.0 * math.pi))} Hz, joint {joint}"
+        k = d.get("largest_stable_stiffness", {})
+        lo = k.get("range", [None])[0]
+        err = k.get("reduction_error")
+        rows.append(
+            [
+                _e(arch),
+                _num(d["spectral_radius"], ".6f"),
+                "yes" if d["stable"] else "NO",
+                mode,
+                _num(d.get("reduced_spectral_radius"), ".6f"),
+                _num(d.get("reduction_error"), "+.2g"),
+                edge(k["full"], k["unbounded"], lo) if k else "-",
+                edge(k["reduced"], k["reduced_unbounded"], lo) if "reduced" in k else "-",
+                _num(err, "+.3g"),
+            ]
+        )
+    return _table(
+        [
+            "architecture",
+            "full loop spectral radius",
+            "stable",
+            "dominant mode",
+            "contact axis alone",
+            "error (reduced - full)",
+            "largest stable K_e, full loop",
+            "contact axis alone",
+            "error (reduced / full - 1)",
+        ],
+        rows,
+    )
+
+
+def arm_section(
+    props: ArmProperties,
+    wmap: WorkspaceMap,
+    contact_report_axis: str,
+    full: dict[str, Any] | None = None,
+) -> str:
+    """HTML of the arm section (a ``<section id="arm">``).
+
+    ``full``: the full arm check with the contact axis' reduction beside it
+    (:func:`compliant.analysis.arm_loop.full_arm_check`), shown as a table.
+    """
     sc = props.scenario
     d = props.to_dict()
     rows = []
@@ -93,5 +156,18 @@ def arm_section(props: ArmProperties, wmap: WorkspaceMap, contact_report_axis: s
         f"and over {props.over.q.shape[0]} configurations ({_e(sc.configuration_source)}). "
         f"The rest of this report is the contact axis {_e(contact_report_axis)} as a 1-DOF "
         "scenario.</p>"
-        f"{table}{wtable}{worst}{figs}</section>"
+        f"{table}{wtable}{worst}{_full_part(full, sc)}{figs}</section>"
+    )
+
+
+def _full_part(full: dict[str, Any] | None, sc: Any) -> str:
+    if full is None:
+        return ""
+    ranges = [d["largest_stable_stiffness"]["range"] for d in full.values() if d.get("feasible")]
+    span = f" over K_e in [{_num(ranges[0][0])}, {_num(ranges[0][1])}]" if ranges else ""
+    return (
+        f'<div id="arm-full"><h3>Full arm check</h3><p>The linearised {sc.arm.n}-joint '
+        "sampled loop at rest in contact (docs/arms.md, the whole arm in the loop) beside the "
+        f"contact axis' 1-DOF reduction alone, with the reduction's error{_e(span)}.</p>"
+        f"{full_check_table(full, sc.arm.n)}</div>"
     )
