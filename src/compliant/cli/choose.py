@@ -204,7 +204,7 @@ def tune(
         tune_arm(loaded, parse_axes(axis), arch, zeta, as_json, target)
         return
     sc = loaded
-    cost.check(sc, "choose")
+    cost.check(sc, "tune")
     cost.check_analysis(sc)
     why = (
         sc.check_architecture(arch)
@@ -290,7 +290,7 @@ def export(
     if axis not in ("x", "y", "z"):
         raise UsageError(f"--axis {axis!r}: must be x, y or z")
     sc = loaded
-    cost.check(sc, "choose")
+    cost.check(sc, "export")
     cost.check_analysis(sc)
     arch = FORMATS[fmt]
     if arch is None:

@@ -164,9 +164,8 @@ def _check_cost(scenario: Scenario, ax: Axis, ay: Axis | None, simulate: bool) -
             worst = worst.replace(**{a.key: float(np.min(a.values))})
         elif a.key == "simulation.duration":
             worst = worst.replace(**{a.key: float(np.max(a.values))})
-    if simulate:
+    if simulate:  # the simulator alone: no linear analysis, any delay the file allows
         cost.check(worst, "simulate")
-        cost.check_analysis(worst)
     else:
         points = len(ax.values) * (len(ay.values) if ay is not None else 1)
         cost.check_analysis(worst, points, "the map")

@@ -30,6 +30,8 @@ BYTES_PER_SAMPLE = {
     "simulate": 170.0,  # per architecture
     "simulate --out": 80.0,  # added once: the CSV rows and the figure
     "choose": 320.0,
+    "tune": 320.0,  # choose's evaluation of one architecture
+    "export": 320.0,  # as tune, for the exported controller
     "report": 900.0,
 }
 #: The linear analysis of one scenario holds dense ``n x n`` matrices over a

@@ -1,0 +1,128 @@
+"""Issue 11 item 9 through the real entry point, each command in its own process.
+
+Accepted input at the cost limits runs under 2 GB (peak resident memory of the
+command's process, ``resource.getrusage(RUSAGE_CHILDREN)`` read by a wrapper
+whose only child it is) and finishes (a bounded run, not a speed claim); input
+past them is refused before any work: exit 2, one line with the estimate and
+the limit, and a peak no higher than the interpreter with the tool imported.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from compliant.io.scenario import load
+from compliant.models import cost
+from tests.cli.helpers import EXAMPLES, edited
+
+ROOT = Path(__file__).resolve().parents[2]
+LESSON = EXAMPLES / "lesson.toml"
+LIMIT = 2e9
+#: A refusal before work: the tool imported, nothing computed (~0.12 GB measured).
+IMPORTED = 0.4e9
+#: The command's process alone: the wrapper runs it and reports its peak.
+WRAPPER = (
+    "import resource, subprocess, sys\n"
+    "r = subprocess.run([sys.executable, '-m', 'compliant', *sys.argv[1:]],"
+    " capture_output=True, text=True)\n"
+    "sys.stdout.write(r.stdout)\n"
+    "sys.stderr.write(r.stderr)\n"
+    "print('peak_rss_bytes', resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss * 1024)\n"
+    "sys.exit(r.returncode)\n"
+)
+
+
+def measured(*args: str, timeout: float = 300) -> tuple[int, str, str, int]:
+    """Exit code, stdout, stderr and peak resident bytes of ``compliant ARGS``."""
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT / "src"), str(ROOT)])}
+    r = subprocess.run(
+        [sys.executable, "-c", WRAPPER, *args],
+        cwd=ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
+    *out, last = r.stdout.rstrip("\n").split("\n")
+    name, value = last.split()
+    assert name == "peak_rss_bytes"
+    return r.returncode, "\n".join(out), r.stderr, int(value)
+
+
+def largest_analysed_delay() -> int:
+    sc = load(LESSON)
+    return max(
+        d
+        for d in range(0, 1001)
+        if cost.analysis_memory(sc.replace(**{"control.delay_steps": d})) <= cost.MEMORY_LIMIT
+    )
+
+
+def test_the_largest_analysed_delay_runs_under_the_limit_and_one_more_is_refused(tmp_path):
+    d = largest_analysed_delay()
+    assert 50 <= d < 1000
+    code, out, err, peak = measured(
+        "analyze", str(edited(tmp_path, "lesson.toml", {"control.delay_steps": d}))
+    )
+    assert code == 0, err
+    assert "sampled" in out and peak < LIMIT
+    code, out, err, peak = measured(
+        "analyze", str(edited(tmp_path, "lesson.toml", {"control.delay_steps": d + 1}))
+    )
+    assert code == 2 and out == ""
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in err
+    assert f"control.delay_steps = {d + 1}" in lines[0] and "the limit is 2 GB" in lines[0]
+    assert f"at most control.delay_steps = {d}" in lines[0]
+    assert peak < IMPORTED
+
+
+def test_limits_over_a_hundred_delay_samples_finishes_under_the_limit():
+    code, out, err, peak = measured(
+        "limits",
+        str(LESSON),
+        "--architecture",
+        "impedance",
+        "--param",
+        "control.delay_steps",
+        "--range",
+        "0:100",
+        "--json",
+    )
+    assert code == 0, err
+    assert '"stable_intervals"' in out
+    assert peak < LIMIT
+
+
+def test_the_simulator_takes_the_files_longest_delay_under_the_limit(tmp_path):
+    p = edited(tmp_path, "lesson.toml", {"control.delay_steps": 1000})
+    code, out, err, peak = measured("simulate", str(p), "--json")
+    assert code == 0, err
+    assert '"stable"' in out and peak < LIMIT
+
+
+def test_a_simulated_sweep_takes_the_files_longest_delay_under_the_limit(tmp_path):
+    # Only the linear analysis is limited in its delay (its dense loop matrices); a
+    # simulated map runs the simulator alone.
+    p = edited(tmp_path, "lesson.toml", {"control.delay_steps": 1000})
+    args = ("--x", "environment.stiffness=1e2:1e4:2:log", "--simulate", "--json")
+    code, out, err, peak = measured("sweep", str(p), "--architecture", "impedance", *args)
+    assert code == 0, err
+    assert '"diverged"' in out and peak < LIMIT
+
+
+@pytest.mark.parametrize("duration", [5.0, 3600.0])
+def test_a_tenth_of_a_microsecond_sample_is_refused_before_work(tmp_path, duration):
+    p = edited(
+        tmp_path, "lesson.toml", {"control.sample_time": 1e-7, "simulation.duration": duration}
+    )
+    code, out, err, peak = measured("simulate", str(p))
+    assert code == 2 and out == ""
+    line = err.strip()
+    assert "\n" not in line and "samples per run" in line and "the limit is 2 GB" in line
+    assert peak < IMPORTED
