@@ -14,6 +14,7 @@ from compliant.analysis.arm_loop import (
     with_environment_stiffness,
 )
 from compliant.analysis.summary import analyze_architecture
+from compliant.models.arm import AxesFrame
 from compliant.models.parameters import Architecture, Interface, VelocityEstimate
 from compliant.models.reduction import axis_scenario, reduce_scenario
 from compliant.simulate.multibody import Start, simulate_arm
@@ -97,11 +98,14 @@ def loop_law(sc, arch):
 
 
 def _push(loop, amplitude=1e-6, fast=True):
-    """A start on the (fastest-growing, or dominant) mode's eigenvector, ``amplitude`` in q/v."""
+    """A start on a mode's eigenvector, ``amplitude`` in q/v: the largest ``|z|`` of the modes
+    that move the joints, among the fast oscillations (``fast``), or of all but the neutral
+    ones at ``z = 1`` (``fast=False``: the growing, or boundary, mode)."""
     ev, V = np.linalg.eig(loop.matrix)
     n = loop.equilibrium.q.size
     moves = np.linalg.norm(V[: 2 * n], axis=0) > 1e-6 * np.linalg.norm(V, axis=0)
-    pick = np.abs(ev) * moves * (np.abs(np.angle(ev)) > 0.5 if fast else 1.0)
+    keep = np.abs(np.angle(ev)) > 0.5 if fast else np.abs(ev - 1.0) > 1e-9
+    pick = np.abs(ev) * moves * keep
     k = int(np.argmax(pick))
     x = np.real(V[:, k] if abs(ev[k].imag) < 1e-12 else V[:, k] * np.exp(0.3j))
     eq = loop.equilibrium
@@ -110,9 +114,9 @@ def _push(loop, amplitude=1e-6, fast=True):
     return Start(eq.q + x[:n], x[n : 2 * n], eq.law_state + x[2 * n : 2 * n + ns]), abs(ev[k])
 
 
-def _follow(sc, loop, start):
+def _follow(sc, loop, start, arch=IMP):
     """MuJoCo's joint velocities from ``start`` and the linearised loop's, sample by sample."""
-    r = simulate_arm(sc, IMP, start=start)
+    r = simulate_arm(sc, arch, start=start)
     n = start.q.size
     eq = loop.equilibrium
     X = np.concatenate([start.q - eq.q, start.v, start.law_state - eq.law_state])
@@ -123,7 +127,7 @@ def _follow(sc, loop, start):
     return r.qdot, lin
 
 
-def _growth(sc, loop, amplitude=1e-6, fast=True):
+def _growth(sc, loop, amplitude=1e-6, fast=True, arch=IMP):
     """MuJoCo from a push on a mode: its worst deviation from the linear map, and the mode's gain.
 
     The deviation is ``max |qdot_mujoco - qdot_linear|`` over the run and the
@@ -131,7 +135,7 @@ def _growth(sc, loop, amplitude=1e-6, fast=True):
     ``|z|^N`` over the run's ``N`` samples (a pure mode's amplitude ratio).
     """
     start, rho = _push(loop, amplitude, fast)
-    mj, lin = _follow(sc, loop, start)
+    mj, lin = _follow(sc, loop, start, arch)
     return float(np.max(np.abs(mj - lin)) / np.max(np.abs(lin))), rho ** (len(lin) - 1)
 
 
@@ -159,6 +163,61 @@ def test_stiffness_boundary_holds_in_mujoco(model, q):
         # MuJoCo follows the linearised loop closer than the mode grows or decays over the run.
         assert deviation < 0.02 and abs(gain - 1.0) > 2.0 * deviation
         assert bool(gain > 1.0) == grows
+
+
+def _boundary_holds(sc0, arch, low, high, fast_inside=True):
+    """Just inside (0.75x) and outside (1.33x) the full loop's largest stable ``K_e``, a push on
+    the boundary mode decays / grows in MuJoCo, following the linearised loop to 2 %."""
+    lim = largest_stable_stiffness(sc0, arch, low=low, high=high, points=19, rtol=0.02)
+    assert lim.stiffness is not None and not lim.unbounded
+    for factor, grows in ((0.75, False), (1.33, True)):
+        sc = with_environment_stiffness(sc0, lim.stiffness * factor)
+        loop = linearize(sc, arch)
+        assert loop.stable is not grows
+        deviation, gain = _growth(sc, loop, fast=fast_inside and not grows, arch=arch)
+        assert deviation < 0.02 and abs(gain - 1.0) > 2.0 * deviation
+        assert bool(gain > 1.0) == grows
+    return lim
+
+
+def test_stiffness_boundary_holds_in_mujoco_with_tool_axes():
+    """``axes_frame = "tool"``: gains diagonal in the tool's axes (different per axis, so the
+    rotation to the tool frame matters), the contact along the tool's z (down at this pose)."""
+    sc0 = arm_scenario(
+        q=(0.3, -0.3, 0.2, -2.0, 0.1, 1.8, 0.5),
+        axis="z",
+        axes_frame=AxesFrame.TOOL,
+        stiffness=(300.0, 600.0, 450.0, 8.0, 15.0, 12.0),
+        env=(5000.0, 10.0, 0.02),
+        reference=0.05,
+        duration=0.2,
+    )
+    setup = loop_setup(sc0, IMP)
+    assert setup.direction[2] < -0.5  # the tool's z points down, into the table
+    _boundary_holds(sc0, IMP, 1e6, 1e9)
+
+
+def test_admittance_stiffness_boundary_holds_in_mujoco_on_a_7_joint_arm():
+    """Cartesian admittance on the Panda's joint position interface (PD servo, gravity
+    compensated by the hardware): stiffer contact destabilises it (near 2.5e3 N/m with this
+    servo); the redundant arm's neutral nullspace mode is left out of the verdict."""
+    sc0 = arm_scenario(
+        mass=(2.0,) * 3 + (0.05,) * 3,
+        interface=Interface.POSITION,
+        servo=(1000.0, 10.0),
+        env=(5000.0, 10.0, 0.02),
+        reference=0.05,
+        duration=0.2,
+    )
+    lim = _boundary_holds(sc0, ADM, 1e2, 1e9, fast_inside=False)
+    assert 1e3 < lim.stiffness < 1e4
+    assert linearize(with_environment_stiffness(sc0, lim.stiffness), ADM).neutral == 1
+
+
+def loop_setup(sc, arch):
+    from compliant.controllers.cartesian import arm_setup
+
+    return arm_setup(sc, arch)
 
 
 def test_panda_wrist_limit_cycles_at_50_and_settles_at_10():
