@@ -94,6 +94,19 @@ def test_position_interface_with_joint_servo():
         (lambda d: d["target"].update(damping_ratio=0.7), "exactly one of target.damping"),
         (lambda d: d["environment"].update(stiffness=-1.0), "environment.stiffness = -1.0"),
         (lambda d: d["arm"].update(nullspace_stiffness=-1.0), "arm.nullspace_stiffness = -1.0"),
+        (
+            lambda d: d.pop("contact"),
+            r"\[contact\]: missing required section \(required keys: axis \(x, y, z, rx, ry or "
+            r"rz, with an optional leading '-'",
+        ),
+        (lambda d: d["contact"].pop("axis"), r"contact.axis: missing required key \(x, y, z"),
+        (
+            lambda d: d["arm"].update(
+                interface="position", joint_servo={"stiffness": [1.0, 2.0], "damping": 5.0}
+            ),
+            r"arm.joint_servo.stiffness = \[1.0, 2.0\]: needs one value or 7 \(one per arm "
+            r"joint: panda_joint1,",
+        ),
     ],
 )
 def test_bad_input_is_one_line_naming_the_field(edit, message):

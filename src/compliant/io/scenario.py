@@ -193,6 +193,8 @@ _UNITS = {
     "interface": "'torque' or 'position'",
     "kind": "see docs/scenario.md",
     "damping_ratio": ">= 0",
+    "axis": "x, y, z, rx, ry or rz, with an optional leading '-': the direction into the "
+    "environment",
 }
 
 
@@ -216,6 +218,14 @@ def _format(err: ValidationError, data: dict[str, Any], root: Any = None) -> str
         where = f" in [{parent}]" if parent else ""
         return f"{loc} = {value!r}: unknown key{where} (allowed: {allowed})"
     if kind == "missing":
+        section = _field_model(ScenarioIn if root is None else root, loc)
+        if section is not None:  # a whole section: name the keys it needs
+            need = [
+                k + (f" ({_UNITS[k]})" if k in _UNITS else "")
+                for k, f in section.model_fields.items()
+                if f.is_required()
+            ]
+            return f"[{loc}]: missing required section (required keys: {'; '.join(need)})"
         leaf = loc.rsplit(".", 1)[-1]
         hint = f" ({_UNITS[leaf]})" if leaf in _UNITS else ""
         return f"{loc}: missing required key{hint}"
@@ -225,6 +235,20 @@ def _format(err: ValidationError, data: dict[str, Any], root: Any = None) -> str
         msg = e["msg"].removeprefix("Value error, ")
         return f"{loc + ': ' if loc else ''}{msg}"
     return f"{loc} = {value!r}: {e['msg'].lower()}"
+
+
+def _field_model(root: Any, loc: str) -> Any:
+    """The pydantic model of the section at dotted ``loc`` under ``root`` (None: not a section)."""
+    model = root
+    for part in loc.split("."):
+        fields = getattr(model, "model_fields", None)
+        if fields is None or part not in fields:
+            return None
+        ann = fields[part].annotation
+        model = next(
+            (a for a in getattr(ann, "__args__", (ann,)) if hasattr(a, "model_fields")), None
+        )
+    return model
 
 
 def _nan_free(obj: Any, path: str = "") -> None:
@@ -639,17 +663,19 @@ def arm_from_dict(data: dict[str, Any], base: Path | None = None) -> ArmScenario
             configs = q0[None, :]
         servo = None
         if a.joint_servo is not None:
+            for name, given in (
+                ("stiffness", a.joint_servo.stiffness),
+                ("damping", a.joint_servo.damping),
+            ):
+                if not (isinstance(given, (int, float)) or len(given) == arm.n):
+                    raise ScenarioError(
+                        f"arm.joint_servo.{name} = {list(given)!r}: needs one value or {arm.n} "
+                        f"(one per arm joint: {', '.join(arm.joint_names)})"
+                    )
             ks, ds = (
                 np.broadcast_to(np.asarray(v, dtype=float), (arm.n,)).copy()
-                if isinstance(v, (int, float)) or len(v) == arm.n
-                else None
                 for v in (a.joint_servo.stiffness, a.joint_servo.damping)
             )
-            if ks is None or ds is None:
-                raise ScenarioError(
-                    f"arm.joint_servo: stiffness and damping need one value or {arm.n} "
-                    "(one per arm joint)"
-                )
             for name, v, lo in (("stiffness", ks, 0.0), ("damping", ds, 0.0)):
                 if np.any(v < lo) or (name == "stiffness" and np.any(v <= 0)):
                     raise ScenarioError(
