@@ -133,3 +133,26 @@ def test_duty_limits_give_the_pure_laws_sampled_impedance(unified, duty, pure):
     p = rendered_impedance(ParameterBatch(sc), pure, sampled=True, omega=w)
     np.testing.assert_allclose(h.Z, p.Z, rtol=1e-7)
     assert h.apparent_mass == pytest.approx(p.apparent_mass, rel=1e-7)
+
+
+def test_a_sinusoidal_motion_needs_a_different_fundamental_force(unified):
+    # docs/conventions.md: for a periodic port the zero-shift terms of the harmonic
+    # admittance and impedance are not reciprocal. Held forces that make the mean
+    # velocity exactly V e^{jw k T_s} are G^-1 phi V per period; their fundamental
+    # over V is (1/P) phi^H G^-1 phi, against 1 / ((1/P) phi^H G phi) here.
+    from compliant.analysis.rendered import lifted_energy_port
+
+    L = lifted_energy_port(ParameterBatch(unified), "hybrid")
+    w, P, T = 44.0, L.period, L.sample_time
+    z = np.exp(1j * w * P * T)
+    G = L.C @ np.linalg.solve(z * np.eye(L.A.shape[0]) - L.A, L.B) + L.D
+    phi = np.exp(1j * w * T * np.arange(P))
+    z_motion = complex(np.conj(phi) @ np.linalg.solve(G, phi)) / P
+    z_force = 1.0 / complex(L.fundamental(np.array([w]))[0])
+    assert z_force == pytest.approx(simulate_port(unified, w), rel=1e-3)
+    assert abs(z_motion / z_force - 1.0) > 0.2
+    # Time-invariant (duty 0): the two agree.
+    L0 = lifted_energy_port(ParameterBatch(vary(unified, control__hybrid_duty=0.0)), "hybrid")
+    G0 = L0.C @ np.linalg.solve(z * np.eye(L0.A.shape[0]) - L0.A, L0.B) + L0.D
+    z0 = complex(np.conj(phi) @ np.linalg.solve(G0, phi)) / P
+    assert z0 == pytest.approx(1.0 / complex(L0.fundamental(np.array([w]))[0]), rel=1e-9)
