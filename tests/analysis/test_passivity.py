@@ -459,3 +459,24 @@ def test_discrete_unstable_and_improper():
     assert res.passive and res.critical_frequency == pytest.approx(math.pi)
     with pytest.raises(ValueError):
         discrete_positive_real(control.tf([1.0], [1.0, 0.5], T), omega=[2 * math.pi / T])
+
+
+def test_frequency_response_in_slices_equals_one_stacked_solve(monkeypatch):
+    # Many points x frequencies x states are solved in slices (bounded memory: 256
+    # points of a 100-sample delay would stack 40 GB); each matrix is solved as in
+    # the single stack, so the values are the same.
+    from compliant.analysis import port
+
+    rng = np.random.default_rng(3)
+    n, P, F = 6, 5, 40
+    A = rng.normal(size=(P, n, n)) - 3 * np.eye(n)
+    B = rng.normal(size=(P, n, 1))
+    C = rng.normal(size=(1, n))
+    D = rng.normal(size=(1, 1))
+    s = np.broadcast_to(1j * np.geomspace(0.1, 100.0, F), (P, F))
+    whole = port._freq_response(A, B, C, D, s)
+    for budget in (F * n * n * 16.0 * 2, n * n * 16.0 * 3):  # points, then frequencies
+        monkeypatch.setattr(port, "SOLVE_BYTES", budget)
+        np.testing.assert_array_equal(port._freq_response(A, B, C, D, s), whole)
+    ref = C @ np.linalg.solve(s[..., None, None] * np.eye(n) - A[:, None], B[:, None])
+    np.testing.assert_allclose(whole, ref[..., 0, 0] + D[0, 0], rtol=1e-12)

@@ -670,6 +670,38 @@ def _freq_response(
     S = np.broadcast_shapes(A.shape[:-2], B.shape[:-2], C.shape[:-2], D.shape[:-2], s.shape[:-1])
     if n == 0:
         return np.broadcast_to(D[..., 0, 0][..., None], S + s.shape[-1:]).astype(complex)
+    F = s.shape[-1]
+    if float(np.prod(S)) * F * n * n * 16.0 <= SOLVE_BYTES:
+        return _freq_block(A, B, C, D, s)
+    # Too many points x frequencies x states for one stack of complex n x n
+    # matrices (256 points of a 100-sample delay: 40 GB): slices of it, each
+    # matrix solved as before.
+    flat = [
+        np.broadcast_to(X, S + X.shape[-2:]).reshape((-1,) + X.shape[-2:]) for X in (A, B, C, D)
+    ]
+    sf = np.broadcast_to(s, S + (F,)).reshape(-1, F)
+    out = np.empty(sf.shape, complex)
+    per_point = F * n * n * 16.0
+    kp = max(1, int(SOLVE_BYTES // per_point))
+    kf = F if kp > 1 else max(1, int(SOLVE_BYTES // (n * n * 16.0)))
+    for p0 in range(0, sf.shape[0], kp):
+        sl = slice(p0, p0 + kp)
+        for f0 in range(0, F, kf):
+            a, b, c, d = (X[sl] for X in flat)
+            out[sl, f0 : f0 + kf] = _freq_block(a, b, c, d, sf[sl, f0 : f0 + kf])
+    return out.reshape(S + (F,))
+
+
+#: Most bytes of complex ``n x n`` matrices :func:`_freq_response` stacks for one solve.
+SOLVE_BYTES = 1.5e8
+
+
+def _freq_block(
+    A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, s: np.ndarray
+) -> np.ndarray:
+    """:func:`_freq_response` in one stacked solve."""
+    n = A.shape[-1]
+    S = np.broadcast_shapes(A.shape[:-2], B.shape[:-2], C.shape[:-2], D.shape[:-2], s.shape[:-1])
     M = s[..., :, None, None] * np.eye(n) - A[..., None, :, :]
     rhs = np.broadcast_to(B[..., None, :, :], S + (s.shape[-1], n, 1)).astype(complex)
     try:
