@@ -40,21 +40,20 @@ def test_problem4_flowchart_path_and_the_ranking_tie(cobot):
     # flowchart says impedance; the numbers tie impedance and the hybrid on
     # robustness (14.5x, 15.7x: within the factor 1.1) and on rendering error
     # (3.58 %, 5.09 % with the hybrid's periodic loop: within 2 points; its old
-    # averaged model claimed 15.6 %), and the hybrid needed no tuning change where
-    # impedance's damping was lowered by D_r: the stated rule picks the hybrid.
+    # averaged model claimed 15.6 %); the next criterion, parts that can fail
+    # (impedance 0, hybrid 2), picks impedance: the lesson's answer.
     sc, c = cobot
     d = c.to_dict()
-    assert d["recommendation"] == "hybrid"
+    assert d["recommendation"] == "impedance"
     assert d["decision_flow"] == ["START", "LOOP", "TORQUE", "ENV1", "IMP1", "TUNE1"]
-    assert d["numbers_overrule_flowchart"].endswith(
-        "the numbers choose hybrid (it loses on tuning changes from the request: impedance 1 "
-        "against hybrid 0 (counted exactly))"
-    )
+    assert d["numbers_overrule_flowchart"] is None
     first = d["reasons"][0]
     assert "impedance and hybrid tie" in first
     assert "impedance 14.5x" in first and "hybrid 15.7x" in first
     assert "impedance 3.58 %" in first and "hybrid 5.09 %" in first
-    assert "tuning changes from the request: impedance 1, hybrid 0" in first
+    parts = "parts that can fail (impedance 0, admittance 1, hybrid 2): impedance 0, hybrid 2"
+    assert parts in first
+    assert "impedance is best" in first and "tuning changes" not in first
     err = {
         a: rendering_error(c.candidates[a].evaluation, sc)
         for a in (Architecture.IMPEDANCE, Architecture.HYBRID)

@@ -35,20 +35,27 @@ def test_issue_example_margins_within_tolerance_tie_then_rendering_decides():
 
 
 def test_the_overruled_flowchart_choice_names_the_criterion_it_lost_on():
-    # The cobot example's numbers: robustness and rendering tie, tuning changes decide.
+    # The cobot example's numbers: robustness and rendering tie, parts that can fail
+    # decide (before tuning changes, which the hybrid would win).
     scores = {IMP: s(14.5, 0.0358, 1, 0), ADM: s(14.4, 0.207, 1, 1), HYB: s(15.7, 0.0509, 0, 2)}
-    assert rank(scores, known=False)[0][0] is HYB
-    assert decided_by(scores, False, IMP) == (
-        "it loses on tuning changes from the request: impedance 1 against hybrid 0 "
-        "(counted exactly)"
+    assert rank(scores, known=False)[0][0] is IMP
+    assert decided_by(scores, False, HYB) == (
+        "it loses on parts that can fail (impedance 0, admittance 1, hybrid 2): hybrid 2 "
+        "against impedance 0 (exact)"
     )
     assert decided_by(scores, False, ADM).startswith(
         "it loses on rendering error (RMS |Z_r/Z_d - 1| around the requested corner "
         "frequency): admittance 20.7 % against impedance 3.58 % and hybrid 5.09 %"
     )
     # Known environment: rendering first, impedance and hybrid tie there, robustness ties,
-    # tuning changes decide again.
-    assert decided_by(scores, True, IMP).startswith("it loses on tuning changes")
+    # parts that can fail decide again.
+    assert decided_by(scores, True, HYB).startswith("it loses on parts that can fail")
+    # Equal parts: tuning changes decide.
+    same = {IMP: s(14.5, 0.0358, 1, 1), HYB: s(15.7, 0.0509, 0, 1)}
+    assert rank(same, known=False)[0][0] is HYB
+    assert decided_by(same, False, IMP).startswith(
+        "it loses on tuning changes from the request: impedance 1 against hybrid 0"
+    )
     tied = {IMP: s(10.0, 0.1), ADM: s(10.0, 0.1)}
     assert decided_by(tied, True, ADM) == (
         "it ties on every criterion and comes later in the candidate order"
@@ -71,8 +78,8 @@ def test_near_tie_on_every_criterion_is_called_a_tie():
     assert [re.match(r"[a-z' ]+", x).group(0).strip() for x in steps] == [
         "rendering error",
         "robustness",
-        "tuning changes from the request",
         "parts that can fail",
+        "tuning changes from the request",
         "off the flowchart's path",
     ]
     assert all("tie" in x for x in steps)

@@ -188,7 +188,7 @@ def test_every_section_and_figure_is_there(report_page, choice_json):
 def test_verdict_is_the_recommendation_of_choose(report_page, choice_json):
     _, text = report_page
     t = _parse(text)
-    assert "".join(t.rec_word).strip() == choice_json["recommendation"] == "hybrid"
+    assert "".join(t.rec_word).strip() == choice_json["recommendation"] == "impedance"
     assert f'id="verdict" data-recommendation="{choice_json["recommendation"]}"' in text
     verdict = " ".join("".join(t.verdict_text).split())
     for reason in choice_json["reasons"]:

@@ -2,9 +2,12 @@
 
 For each architecture the hardware can realise, tune it
 (:func:`compliant.choose.tune.tune`), evaluate it over the environment range,
-and rank the ones that meet every requirement by how faithfully they render
-the requested target (stiffness and mass in free space, steady-state force),
-then by how little the tuning had to change. The lesson's flowchart path is
+and rank the ones that meet every requirement (:func:`rank`): robustness to a
+stiffer environment and rendering accuracy (in the order the environment's
+``known`` sets), then the fewer parts that can fail (an equal-performing
+simpler architecture wins: impedance needs no force sensor, the hybrid runs
+both laws), then how little the tuning had to change, then the flowchart's
+path. The lesson's flowchart path is
 reported beside the verdict, and where the numbers overrule it, that is said.
 ``"none"`` is an answer: neither works as specified, with what would have to
 change.
@@ -165,14 +168,18 @@ def _criteria(known: bool) -> list[tuple[str, Callable[[Scores], float], bool, s
         False,
         f"equal within {100 * RENDERING_TOLERANCE:g} percentage points",
     )
+    # Parts that can fail before tuning changes: with robustness and rendering
+    # equal, the simpler architecture is the engineer's choice. (Tuning changes
+    # are not comparable across laws: the PD law's damping is lowered by the
+    # robot's own D_r to render the request, which counts as a change.)
     rest = [
-        ("tuning changes from the request", lambda s: s.changes, False, "counted exactly"),
         (
             "parts that can fail (impedance 0, admittance 1, hybrid 2)",
             lambda s: s.complexity,
             False,
             "exact",
         ),
+        ("tuning changes from the request", lambda s: s.changes, False, "counted exactly"),
         ("off the flowchart's path (0 on it, 1 off)", lambda s: s.off_flowchart, False, "exact"),
     ]
     return [render, robust, *rest] if known else [robust, render, *rest]
