@@ -337,6 +337,11 @@ def test_every_not_passive_has_a_witness_that_extracts_energy(lesson, name):
     w = p.witness
     P = sc.control.hybrid_period if law == "hybrid" else 1
     assert w is not None and w.power < 0 and w.period == P
+    if P > 1:  # a periodic port's witness is a pattern per period, said as such
+        assert f"a pattern over each {P}-sample period" in w.describe()
+        assert f"{math.degrees(w.theta):.4g} degrees per period" in w.describe()
+    else:
+        assert f"at {w.theta / w.sample_time / (2 * math.pi):.4g} Hz" in w.describe()
     if "graded" in name:
         assert w.fractions.min() < 0.01
     # Periods of the motion: at least 600 and a second; the real and the imaginary

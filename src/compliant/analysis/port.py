@@ -136,11 +136,22 @@ class Witness:
 
     def describe(self) -> str:
         """One sentence: the motion, its frequency, peak speed and the power it extracts."""
-        motion = (
-            f"a port motion piecewise linear over {self._grid()} at "
-            f"{self.frequency / (2 * math.pi):.4g} Hz, peak speed "
-            f"{1e3 * float(np.abs(self.velocity).max()):.3g} mm/s"
-        )
+        speed = f"peak speed {1e3 * float(np.abs(self.velocity).max()):.3g} mm/s"
+        if self.period == 1:
+            motion = (
+                f"a port motion piecewise linear over {self._grid()} at "
+                f"{self.frequency / (2 * math.pi):.4g} Hz, {speed}"
+            )
+        else:
+            # A periodic port's witness is a pattern over one period (P samples) whose
+            # phase advances by theta each period: its content is at every
+            # (theta + 2 pi m) / (P T_s), not at the envelope's frequency alone.
+            motion = (
+                f"a port motion piecewise linear over {self._grid()}, a pattern over each "
+                f"{self.period}-sample period ({1e3 * self.period * self.sample_time:.4g} ms) "
+                f"advancing {math.degrees(self.theta):.4g} degrees per period (envelope "
+                f"{self.frequency / (2 * math.pi):.4g} Hz), {speed}"
+            )
         if self.growth is not None:
             return (
                 f"witness: the port is unstable under imposed motion: {motion} makes its "
