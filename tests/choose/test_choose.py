@@ -51,7 +51,10 @@ def test_problem4_flowchart_path_and_the_ranking_tie(cobot):
     assert "impedance and hybrid tie" in first
     assert "impedance 14.5x" in first and "hybrid 15.7x" in first
     assert "impedance 3.58 %" in first and "hybrid 5.09 %" in first
-    parts = "parts that can fail (impedance 0, admittance 1, hybrid 2): impedance 0, hybrid 2"
+    parts = (
+        "parts that can fail (impedance 0, 1 with force feedback; admittance 1; hybrid 2): "
+        "impedance 0, hybrid 2"
+    )
     assert parts in first
     assert "impedance is best" in first and "tuning changes" not in first
     err = {

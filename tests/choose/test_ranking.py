@@ -40,7 +40,8 @@ def test_the_overruled_flowchart_choice_names_the_criterion_it_lost_on():
     scores = {IMP: s(14.5, 0.0358, 1, 0), ADM: s(14.4, 0.207, 1, 1), HYB: s(15.7, 0.0509, 0, 2)}
     assert rank(scores, known=False)[0][0] is IMP
     assert decided_by(scores, False, HYB) == (
-        "it loses on parts that can fail (impedance 0, admittance 1, hybrid 2): hybrid 2 "
+        "it loses on parts that can fail (impedance 0, 1 with force feedback; admittance 1; "
+        "hybrid 2): hybrid 2 "
         "against impedance 0 (exact)"
     )
     assert decided_by(scores, False, ADM).startswith(
@@ -118,3 +119,20 @@ def test_max_rendering_error_is_a_requirement_only_when_set():
     d["task"]["max_rendering_error"] = -0.1
     with pytest.raises((ScenarioError, ParameterError), match="task.max_rendering_error"):
         from_dict(d)
+
+
+def test_impedance_with_force_feedback_counts_the_force_sensor():
+    # Inertia shaping (control.force_feedback) reads the force sensor, as admittance
+    # does: it has that part to fail; the plain PD law has none.
+    from compliant.choose.recommend import complexity
+    from compliant.models.parameters import Scenario
+
+    plain = Scenario()
+    shaped = plain.replace(**{"control.force_feedback": True})
+    assert complexity(IMP, plain) == 0
+    assert complexity(IMP, shaped) == complexity(ADM, shaped) == 1
+    assert complexity(HYB, shaped) == complexity(HYB, plain) == 2
+    # With robustness and rendering equal, shaped impedance no longer beats admittance on
+    # parts; tuning changes decide.
+    scores = {IMP: s(10.0, 0.05, 1, complexity(IMP, shaped)), ADM: s(10.0, 0.05, 0, 1)}
+    assert rank(scores, known=True)[0][0] is ADM

@@ -36,6 +36,13 @@ CANDIDATES = (Architecture.IMPEDANCE, Architecture.ADMITTANCE, Architecture.HYBR
 COMPLEXITY = {Architecture.IMPEDANCE: 0, Architecture.ADMITTANCE: 1, Architecture.HYBRID: 2}
 
 
+def complexity(a: Architecture, sc: Scenario) -> int:
+    """Parts that can fail: :data:`COMPLEXITY`, plus the force sensor that impedance
+    with ``control.force_feedback`` (inertia shaping) reads, as admittance does."""
+    extra = 1 if a is Architecture.IMPEDANCE and sc.control.force_feedback else 0
+    return COMPLEXITY[a] + extra
+
+
 @dataclass(frozen=True)
 class Choice:
     """The verdict, its reasons, the flowchart path and every candidate."""
@@ -149,7 +156,7 @@ def _scores(a: Architecture, t: TuneResult, sc: Scenario, flow: FlowPath) -> Sco
         ev.stiffness_margin,
         _fidelity(ev, sc),
         len(t.changes),
-        COMPLEXITY[a],
+        complexity(a, sc),
         0 if a in flow.preferred else 1,
     )
 
@@ -174,7 +181,7 @@ def _criteria(known: bool) -> list[tuple[str, Callable[[Scores], float], bool, s
     # robot's own D_r to render the request, which counts as a change.)
     rest = [
         (
-            "parts that can fail (impedance 0, admittance 1, hybrid 2)",
+            "parts that can fail (impedance 0, 1 with force feedback; admittance 1; hybrid 2)",
             lambda s: s.complexity,
             False,
             "exact",
