@@ -551,18 +551,23 @@ def circle_flags(
 # with two scalars, and products stay in that form:
 # ``(x1 I + y1 N)(x2 I + y2 N) = (x1 x2 + q y1 y2) I + (x1 y2 + x2 y1) N``.
 # The ZOH ``Phi = e^{A T}``, ``Gamma = F B`` with ``F = int_0^T e^{A t} dt``
-# is computed in that algebra by scaling and squaring (Moler and Van Loan,
-# "Nineteen dubious ways...", SIAM Review 45(1), 2003, method 3): the Taylor
-# series of ``E = Phi - I`` and ``F`` at ``h = T / 2^s`` with
-# ``(|sigma| + sqrt|q|) h <= 1/2`` (both eigenvalues ``sigma +- sqrt(q)`` are
+# is computed in that algebra. Where the eigenvalues ``sigma +- sqrt(q)`` are
+# at least ``1/T`` apart (``|q| T^2 >= 1/4``), from them: real ones with
+# ``expm1`` and ``(e^z - 1)/z`` (the smaller from ``det = lambda_1 lambda_2``,
+# free of cancellation), a complex pair ``sigma +- j w`` with ``cos`` and
+# ``sin``. Closer together (the divided differences would cancel), by scaling
+# and squaring (Moler and Van Loan, "Nineteen dubious ways...", SIAM Review
+# 45(1), 2003, method 3): the Taylor series of ``E = Phi - I`` and ``F`` at
+# ``h = T / 2^s`` with ``(|sigma| + sqrt|q|) h <= 1/2`` (both eigenvalues are
 # within that bound, and the scalars depend on ``sigma, q`` only, so the
 # truncation error is below ``0.5^16 / 16!`` of the leading term whatever the
 # non-normality of ``N``), then ``s`` doublings ``F(2h) = (2 I + E) F``,
 # ``E(2h) = 2 E + E^2``. ``E`` is carried instead of ``Phi`` while it is small,
 # so that ``(Phi - I) / T``, what the delta-operator test reads, keeps its
 # relative accuracy as ``T -> 0``; once ``|E| > 1/4`` the doublings square
-# ``Phi`` itself. Two scalars per matrix instead of a 3 x 3 Pade step: about
-# 1/20 of the cost of the general exponential.
+# ``Phi`` itself. Normwise as accurate as ``scipy.linalg.expm`` (tests), in
+# about a quarter of the general exponential's time (0.14-0.16 against
+# 0.53-0.55 us per point, one thread, a map's plants).
 
 _ZOH2_TERMS = 16
 
@@ -686,7 +691,8 @@ def zoh2(
 
     The same quantities as :func:`compliant.models.plant.zoh_discretize`
     (``Phi = e^{A T}``, ``Gamma = int_0^T e^{A t} dt B``), from the two-scalar
-    algebra of 2 x 2 matrices (see the section above), about 20 times faster.
+    algebra of 2 x 2 matrices (see the section above), in about a quarter of
+    the time.
 
     Parameters
     ----------

@@ -549,7 +549,7 @@ def loop_extremes(
     Bw = Bp[..., :n_w]
     if sampled and n_p == 2:
         # Two plant states (ideal torque loop, position servo): the ZOH in closed
-        # form, a twentieth of the general exponential's cost.
+        # form, in a quarter of the general exponential's time.
         Phi, Gw = zoh2(Ap, Bw, pb.get("control.sample_time"))
     elif sampled:
         Phi, Gw = zoh_discretize(Ap, Bw, pb.get("control.sample_time"))
