@@ -193,7 +193,9 @@ def test_build_requirements_cover_what_the_kernels_need():
 
     numba types ``@`` and ``np.linalg`` against SciPy's BLAS/LAPACK: without
     scipy there, the simulation kernel failed to build ("scipy 0.16+ is
-    required for linear algebra") and silently fell back to the JIT.
+    required for linear algebra") and silently fell back to the JIT, on a
+    clean clone only (a later install found the multiplying helper in numba's
+    cache under the source tree and built it).
     """
     import tomllib
     from pathlib import Path
