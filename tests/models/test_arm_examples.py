@@ -71,6 +71,8 @@ def test_panda_wrist_spectral_radius_equals_the_sampled_pd_closed_form():
     assert hot == pytest.approx(1.035, abs=5e-4)
     assert _rz(sc)["spectral_radius"] == pytest.approx(hot, rel=1e-9)
     assert _pd_difference_rho(m, d, 10.0, 6.32, T) == pytest.approx(0.998, abs=5e-4)
+    # docs/arms.md: "0.998 either way": Franka's measured-velocity law at 10 N m/rad too.
+    assert _pd_measured_rho(m, d, 10.0, 6.32, T) == pytest.approx(0.998, abs=5e-4)
 
 
 def test_every_arm_example_reads_and_reduces():
