@@ -343,9 +343,10 @@ def impedance_figure(parts: Sequence[ArchitectureReport], requested: Scenario) -
 
     Black: the requested target ``Z_d``; grey dashed: the tuned target where
     tuning changed it; solid colour: continuous (ideal controller; for the
-    hybrid, its state-space average, the switching has no continuous
-    equivalent); dashed colour: sampled (force held, up to ``pi / T_s``, marked
-    by a dotted line). The matching band of the continuous curve is shaded.
+    hybrid, the ``T_s -> 0`` limit of its sampled loop, the impedance law);
+    dashed colour: sampled (force held, up to ``pi / T_s``, marked by a dotted
+    line; for the hybrid, the fundamental of its periodic harmonic response).
+    The matching band of the continuous curve is shaded.
     """
     n = max(len(parts), 1)
     t0 = requested.target
