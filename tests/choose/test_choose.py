@@ -257,7 +257,7 @@ def test_ros2_export_of_zero_stiffness_damping_is_joint_damping(tmp_path):
     assert code == 2 and "passivity" in err and out == ""
 
 
-def test_franka_export_and_json_export():
+def test_franka_export_and_json_export(tmp_path):
     code, text, err = run("export", str(EXAMPLES / "lesson.toml"), "--format", "franka-impedance")
     assert code == 0, err
     data = yaml.safe_load(text)
@@ -275,6 +275,17 @@ def test_franka_export_and_json_export():
     ratio = run_json("tune", str(EXAMPLES / "lesson.toml"), "--for", "franka-impedance")
     (zeta,) = [c["value"] for c in ratio["constraints"] if c["name"] == "damping ratio"]
     assert data["gains"]["damping_ratio"] == pytest.approx(zeta, rel=1e-9)
+    # lesson.toml's law damps a position difference; Franka's damps the measured dq:
+    # the export says its gains are for the controller's law, not the scenario's.
+    (law,) = [w for w in data["warnings"] if w.startswith("law:")]
+    assert "damps the measured velocity" in law and "'difference'" in law
+    measured = tmp_path / "measured.toml"
+    measured.write_text(
+        dumps(load(EXAMPLES / "lesson.toml").replace(**{"control.velocity_estimate": "measured"}))
+    )
+    code, text, err = run("export", str(measured), "--format", "franka-impedance")
+    assert code == 0, err
+    assert not [w for w in yaml.safe_load(text)["warnings"] if w.startswith("law:")]
     code, text, err = run("export", str(EXAMPLES / "cobot_surface.toml"), "--format", "json")
     assert code == 0, err
     assert json.loads(text)

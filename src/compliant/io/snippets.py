@@ -72,6 +72,37 @@ def axis_gains(scenario: Scenario, result: Tuned) -> AxisGains:
     )
 
 
+def _law_differences(user: Scenario, tuned: Scenario) -> list[str]:
+    """Where the law tuned for the target controller differs from the user's scenario.
+
+    ``tune --for`` / ``export`` tune the law the controller runs
+    (:func:`compliant.choose.targets.target_law`); ``analyze`` and ``simulate``
+    of the scenario as written run the user's law, so each difference is said.
+    """
+    out = []
+    u, t = user.control, tuned.control
+    if u.velocity_estimate is not t.velocity_estimate:
+        said = {"measured": "measured velocity", "difference": "backward-difference velocity"}
+        out.append(
+            f"law: the gains are tuned on the controller's law, which damps the "
+            f"{said[t.velocity_estimate.value]}; the scenario's law damps the "
+            f"{said[u.velocity_estimate.value]} (control.velocity_estimate = "
+            f"{u.velocity_estimate.value!r}): analyze and simulate of the scenario as written "
+            "run another law"
+        )
+    if u.sample_time != t.sample_time:
+        out.append(
+            f"law: the gains are tuned at the controller's T_s = {t.sample_time:g} s; the "
+            f"scenario's control.sample_time is {u.sample_time:g} s"
+        )
+    if u.force_feedback and not t.force_feedback:
+        out.append(
+            "law: the scenario's control.force_feedback = true (inertia shaping); the "
+            "controller has none, the gains are tuned for its PD law"
+        )
+    return out
+
+
 def export_text(fmt: str, scenario: Scenario, result: Tuned, axis: str = "z") -> str:
     """The file of format ``fmt`` for the tuned ``result`` on ``scenario``'s axis ``axis``.
 
@@ -114,10 +145,9 @@ def export_text(fmt: str, scenario: Scenario, result: Tuned, axis: str = "z") ->
             f"compliant: tuned admittance for {scenario.name!r}, axis {axis}\n" + "\n".join(notes),
         )
     if fmt == "franka-impedance":
-        return to_yaml(
-            franka_impedance(gains, axis),
-            f"compliant: tuned impedance for {scenario.name!r}, axis {axis}",
-        )
+        d = franka_impedance(gains, axis)
+        d["warnings"] = [*d["warnings"], *_law_differences(scenario, result.scenario)]
+        return to_yaml(d, f"compliant: tuned impedance for {scenario.name!r}, axis {axis}")
     extra: dict[str, float | int | str | None] | None = None
     if arch is Architecture.HYBRID:
         extra = {
