@@ -431,3 +431,28 @@ def test_sampled_statespace_is_the_one_sample_map(lesson):
         np.sort(np.abs(sys.poles())), np.sort(np.abs(res.sampled.eigenvalues)), rtol=1e-12
     )
     assert sys.input_labels == ["x_d", "v_d", "a_d", "one"]
+
+
+def test_hybrid_law_poles_are_its_admittance_samples_virtual_dynamics():
+    """The hybrid's own law poles: the exact-ZOH virtual mass-spring-damper of its
+    admittance samples, ``z = exp(lambda T_s)`` with ``M_d l^2 + D_d l + K_d = 0``
+    (its impedance samples only track the robot and have no state of their own)."""
+    import cmath
+
+    from compliant.analysis.summary import tuning
+    from compliant.io.scenario import load
+    from compliant.models.batch import ParameterBatch
+    from tests.conftest import EXAMPLES
+
+    sc = load(EXAMPLES / "hybrid_unified.toml")
+    tu = tuning(ParameterBatch(sc), "hybrid")
+    t, T = sc.target, sc.control.sample_time
+    disc = cmath.sqrt(t.damping**2 - 4 * t.mass * t.stiffness)
+    want = sorted(
+        (cmath.exp((-t.damping + s * disc) / (2 * t.mass) * T) for s in (1, -1)),
+        key=lambda z: z.imag,
+    )
+    got = sorted(tu.law_poles, key=lambda z: z.imag)
+    assert tu.law_phase == "admittance samples"
+    assert np.allclose(got, want, rtol=0, atol=1e-12)
+    assert tuning(ParameterBatch(sc), "admittance").law_phase == "every sample"

@@ -44,7 +44,7 @@ from compliant.analysis.port import PortPassivity, continuous_passivity, sampled
 from compliant.analysis.rendered import RenderedImpedance, rendered_impedance
 from compliant.analysis.steady import SteadyState, steady_state
 from compliant.controllers.base import architecture as law_of
-from compliant.controllers.hybrid import limit_sentence
+from compliant.controllers.hybrid import ADMITTANCE_PHASE, limit_sentence
 from compliant.models.batch import ParameterBatch
 from compliant.models.parameters import Architecture, Scenario
 
@@ -431,6 +431,10 @@ class Tuning:
         spring the spring acts through the measured position, so they are the
         offset integrator's and the damper's only.
     law_spectral_radius : float
+    law_phase : str
+        Which samples the law poles belong to: every sample, or for the hybrid
+        its admittance samples (its impedance samples reset the virtual state to
+        the robot's, a law with no state of its own).
     """
 
     zeta: float
@@ -441,6 +445,7 @@ class Tuning:
     law_poles: np.ndarray
     law_spectral_radius: float
     spring: str = "virtual"
+    law_phase: str = "every sample"
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -452,6 +457,7 @@ class Tuning:
             "spring": self.spring,
             "law_poles": _pairs(self.law_poles),
             "law_spectral_radius": self.law_spectral_radius,
+            "law_phase": self.law_phase,
         }
 
 
@@ -460,7 +466,11 @@ def tuning(pb: ParameterBatch, arch: Architecture | str) -> Tuning:
     arch = Architecture(arch)
     sc = pb.scenario
     t, T = sc.target, sc.control.sample_time
-    A = law_of(arch).controller(pb, sampled=True).phases[0].law.A
+    phases = law_of(arch).controller(pb, sampled=True).phases
+    hybrid = arch is Architecture.HYBRID
+    # The hybrid's phase 0 is its impedance samples (tracking: no state of its own);
+    # its virtual dynamics are those of its admittance samples.
+    A = phases[ADMITTANCE_PHASE if hybrid else 0].law.A
     z = np.linalg.eigvals(A) if A.shape[-1] else np.zeros(0, complex)
     z = z[np.argsort(-np.abs(z), kind="stable")]
     return Tuning(
@@ -472,6 +482,7 @@ def tuning(pb: ParameterBatch, arch: Architecture | str) -> Tuning:
         law_poles=z,
         law_spectral_radius=float(np.abs(z).max()) if z.size else 0.0,
         spring=sc.control.admittance_spring.value,
+        law_phase="admittance samples" if hybrid else "every sample",
     )
 
 

@@ -141,9 +141,15 @@ def _notes(data: dict[str, Any]) -> list[str]:
             lines.append(f"{arch}: {wit['description']}")
         if tu["law_poles"]:
             mags = ", ".join(f"{abs(complex(*z)):.6f}" for z in tu["law_poles"])
+            during = (
+                ""
+                if tu["law_phase"] == "every sample"
+                else f", during its {tu['law_phase']}; each impedance sample resets "
+                "the virtual state to the robot's"
+            )
             lines.append(
                 f"{arch}: the sampled law's own poles ({tu['discretization']}, "
-                f"{tu['spring']} spring): |z| = {mags}"
+                f"{tu['spring']} spring{during}): |z| = {mags}"
             )
         if d["steady_state"]["note"]:
             lines.append(f"{arch}: steady state: {d['steady_state']['note']}")
