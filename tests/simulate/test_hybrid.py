@@ -225,3 +225,24 @@ def test_monodromy_radius_matches_long_simulation_at_the_boundary(unified, side)
     k = len(d) - per_s
     assert ratio == pytest.approx(abs(lam) ** k, rel=0.02)
     assert (ratio < 0.8) if side < 1 else (ratio > 1.25)
+
+
+def test_x_c_column_in_impedance_samples_is_the_tracking_state():
+    """docs/conventions.md, "Array shapes": in the hybrid's impedance samples ``x_c, v_c``
+    hold ``x_hat + u_imp / Kp, v_hat``, so the servo law on them gives the command in
+    every sample (ideal torque loop, no delay or noise: ``u`` is the command, the
+    sensed state the true one)."""
+    sc = load(EXAMPLES / "hybrid_unified.toml").replace(**{"control.velocity_estimate": "measured"})
+    assert sc.robot.torque_loop.bandwidth_hz == 0.0 and sc.control.delay_steps == 0
+    r = simulate(sc, "hybrid")
+    Kp, Kv = sc.robot.position_loop.stiffness, sc.robot.position_loop.damping
+    k = np.arange(r.t.size)
+    c = sc.control
+    impedance = k % c.hybrid_period >= c.hybrid_admittance_samples
+    assert impedance.any() and (~impedance).any()
+    servo = Kp * (r.x_c - r.x) + Kv * (r.v_c - r.v)
+    scale = np.abs(r.u).max()
+    assert np.abs(servo - r.u).max() <= 1e-12 * scale
+    assert np.array_equal(r.v_c[impedance], r.v[impedance])
+    # In admittance samples the virtual state runs on its own (not the robot's velocity).
+    assert np.abs(r.v_c[~impedance] - r.v[~impedance]).max() > 1e-6
