@@ -183,6 +183,8 @@ def test_switching_too_fast_to_locate_stops_the_run_and_says_when_and_why(lesson
     assert r.final_position is None
     assert "cannot be located" in r.divergence_reason
     assert f"more than {MAX_SWITCHES}" in r.divergence_reason
+    # Its switch count is the lower bound: none completed before, more than the cap in it.
+    assert r.contact_switches == MAX_SWITCHES + 1
     path = tmp_path / "chatter.toml"
     path.write_text(dump(vary(sc, simulation__duration=0.1)))
     code, out, err = run("simulate", str(path), "--architecture", "impedance", "--json")
@@ -190,6 +192,7 @@ def test_switching_too_fast_to_locate_stops_the_run_and_says_when_and_why(lesson
     res = json.loads(out)["impedance"]
     assert res["stable"] is False and res["diverged_at"] == pytest.approx(1e-2)
     assert "cannot be located" in res["divergence_reason"]
+    assert res["contact_switches"] == MAX_SWITCHES + 1
     code, out, err = run("simulate", str(path), "--architecture", "impedance")
     assert code == 0 and "Traceback" not in out + err
     assert "cannot be located" in " ".join(out.split())

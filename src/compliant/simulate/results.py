@@ -159,7 +159,9 @@ def summarize(
         peak_force=float(s["peak_force"]),
         overshoot=overshoot,
         settling_time=settling,
-        contact_switches=int(s["switches"]),
+        # A run stopped by the switch cap had more than MAX_SWITCHES in its last
+        # sample, which the kernel does not add: count them as that lower bound.
+        contact_switches=int(s["switches"]) + (kernel.MAX_SWITCHES + 1 if unresolved else 0),
     )
 
 
