@@ -30,7 +30,7 @@ import pinocchio as pin
 from compliant._threads import single_threaded_blas
 from compliant.controllers.cartesian import arm_setup
 from compliant.io.scenario import load_any
-from compliant.simulate.multibody import build_mujoco, simulate_arm
+from compliant.simulate.multibody import build_mujoco, simulate_arm, substeps_for
 
 ROOT = Path(__file__).resolve().parents[1]
 SIMULATED = 2.0  # s
@@ -109,6 +109,23 @@ def main() -> None:
         f"({1 / per_plain:5.1f}x faster than real time)"
     )
     print(f"ratio (plain / compliant): {per_plain / per_ours:.1f}x")
+    # Cartesian admittance on a joint position interface: the stiff joint servo, not
+    # the law, sets the cost (RK4 steps per sample from the accuracy rule).
+    name = "arm_ur5_hand_guiding.toml"
+    arm_sc = load_any(ROOT / "examples" / name)
+    setup = arm_setup(arm_sc, "admittance")
+    n = substeps_for(setup, arm_sc.configuration, arm_sc.control.sample_time)
+    simulate_arm(arm_sc, "admittance", duration=0.05)
+    with single_threaded_blas():
+        adm = min(
+            cpu(lambda: simulate_arm(arm_sc, "admittance", duration=SIMULATED / 4))
+            for _ in range(2)
+        )
+    per = adm / (SIMULATED / 4)
+    print(
+        f"{name}, admittance on the joint servo ({n} RK4 steps per sample): "
+        f"{per:6.3f} CPU s per simulated s ({1 / per:5.2f}x real time)"
+    )
 
 
 if __name__ == "__main__":
