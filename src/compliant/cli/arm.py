@@ -159,6 +159,16 @@ def run_axes(
     return res
 
 
+def _print_arm_json(res: dict[str, Any], summary: dict[str, Any]) -> None:
+    """``--json`` of an arm command: per axis its result (or why it has none), then the arm's."""
+    print_json(
+        {
+            "axes": {k: ({"reason": v} if isinstance(v, str) else v) for k, v in res.items()},
+            "arm": summary,
+        }
+    )
+
+
 def arm_header(sc: ArmScenario) -> dict[str, Any]:
     """The arm-level fields every per-axis JSON carries."""
     from compliant.analysis.arm import arm_properties
@@ -208,12 +218,7 @@ def analyze_arm(sc: ArmScenario, axes: tuple[str, ...], as_json: bool) -> None:
     full = full_arm_check(sc, reduced)
     summary = arm_header(sc) | {"worst_axis": worst, "stable": stable, "full_loop": full}
     if as_json:
-        print_json(
-            {
-                "axes": {k: ({"reason": v} if isinstance(v, str) else v) for k, v in res.items()},
-                "arm": summary,
-            }
-        )
+        _print_arm_json(res, summary)
         return
     t = Table(
         title=f"{sc.name}: each axis' 1-DOF loop "
@@ -483,12 +488,7 @@ def choose_arm(
         "full_arm_check": full,
     }
     if as_json:
-        print_json(
-            {
-                "axes": {k: ({"reason": v} if isinstance(v, str) else v) for k, v in res.items()},
-                "arm": summary,
-            }
-        )
+        _print_arm_json(res, summary)
         return
     t = Table(title=f"{sc.name}: verdict per axis ({sc.contact.name} in contact)")
     for c in ("axis", "recommendation", "first reason", "full arm check"):
@@ -675,12 +675,7 @@ def tune_arm(
         "satisfied": all(d["satisfied"] for d in res.values() if not isinstance(d, str))
     }
     if as_json:
-        print_json(
-            {
-                "axes": {k: ({"reason": v} if isinstance(v, str) else v) for k, v in res.items()},
-                "arm": summary,
-            }
-        )
+        _print_arm_json(res, summary)
         return
     t = Table(title=f"{sc.name}: {arch.value} tuned per axis")
     for c in ("axis", "meets every constraint", "binding", "M_d", "D_d", "K_d"):
@@ -729,12 +724,7 @@ def limits_arm(
     )
     summary = arm_header(sc) | ({} if full is None else {"full_arm_check": full})
     if as_json:
-        print_json(
-            {
-                "axes": {k: ({"reason": v} if isinstance(v, str) else v) for k, v in res.items()},
-                "arm": summary,
-            }
-        )
+        _print_arm_json(res, summary)
         return
     t = Table(title=f"{sc.name}: limits per axis ({sc.contact.name} in contact)")
     for c in ("axis", "architecture", "stable", "passive"):
