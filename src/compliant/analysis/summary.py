@@ -44,7 +44,7 @@ from compliant.analysis.port import PortPassivity, continuous_passivity, sampled
 from compliant.analysis.rendered import RenderedImpedance, rendered_impedance
 from compliant.analysis.steady import SteadyState, steady_state
 from compliant.controllers.base import architecture as law_of
-from compliant.controllers.hybrid import ADMITTANCE_PHASE, limit_sentence
+from compliant.controllers.hybrid import limit_sentence
 from compliant.models.batch import ParameterBatch
 from compliant.models.parameters import Architecture, Scenario
 
@@ -466,11 +466,8 @@ def tuning(pb: ParameterBatch, arch: Architecture | str) -> Tuning:
     arch = Architecture(arch)
     sc = pb.scenario
     t, T = sc.target, sc.control.sample_time
-    phases = law_of(arch).controller(pb, sampled=True).phases
-    hybrid = arch is Architecture.HYBRID
-    # The hybrid's phase 0 is its impedance samples (tracking: no state of its own);
-    # its virtual dynamics are those of its admittance samples.
-    A = phases[ADMITTANCE_PHASE if hybrid else 0].law.A
+    law = law_of(arch)
+    A = law.controller(pb, sampled=True).phases[law.own_dynamics_phase].law.A
     z = np.linalg.eigvals(A) if A.shape[-1] else np.zeros(0, complex)
     z = z[np.argsort(-np.abs(z), kind="stable")]
     return Tuning(
@@ -482,7 +479,7 @@ def tuning(pb: ParameterBatch, arch: Architecture | str) -> Tuning:
         law_poles=z,
         law_spectral_radius=float(np.abs(z).max()) if z.size else 0.0,
         spring=sc.control.admittance_spring.value,
-        law_phase="admittance samples" if hybrid else "every sample",
+        law_phase=law.own_dynamics_samples,
     )
 
 

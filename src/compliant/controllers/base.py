@@ -95,6 +95,10 @@ class ControlArchitecture(ABC):
     """An interaction-control architecture: builds its controller for a batch."""
 
     architecture: Architecture
+    #: The phase whose law matrix is the law's own dynamics, and the samples it runs
+    #: in (``analyze``'s "sampled law's own poles").
+    own_dynamics_phase: int = 0
+    own_dynamics_samples: str = "every sample"
 
     @abstractmethod
     def phases(

@@ -110,6 +110,10 @@ class Hybrid(ControlArchitecture):
     """Impedance and admittance alternating with duty cycle ``n / N``."""
 
     architecture = Architecture.HYBRID
+    # Its impedance samples only track the robot (no state of their own); the
+    # virtual dynamics are those of its admittance samples.
+    own_dynamics_phase = ADMITTANCE_PHASE
+    own_dynamics_samples = "admittance samples"
 
     def phases(
         self, pb: ParameterBatch, sample_time: np.ndarray | float | None
