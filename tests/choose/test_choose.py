@@ -286,6 +286,25 @@ def test_franka_export_and_json_export(tmp_path):
     code, text, err = run("export", str(measured), "--format", "franka-impedance")
     assert code == 0, err
     assert not [w for w in yaml.safe_load(text)["warnings"] if w.startswith("law:")]
+    # The other differences docs/exports.md lists: another T_s, inertia shaping.
+    other = tmp_path / "other.toml"
+    other.write_text(
+        dumps(
+            load(EXAMPLES / "lesson.toml").replace(
+                **{
+                    "control.velocity_estimate": "measured",
+                    "control.sample_time": 0.002,
+                    "control.force_feedback": True,
+                }
+            )
+        )
+    )
+    code, text, err = run("export", str(other), "--format", "franka-impedance")
+    assert code == 0, err
+    laws = [w for w in yaml.safe_load(text)["warnings"] if w.startswith("law:")]
+    assert len(laws) == 2
+    assert "T_s = 0.001 s" in laws[0] and "control.sample_time is 0.002 s" in laws[0]
+    assert "control.force_feedback = true" in laws[1]
     code, text, err = run("export", str(EXAMPLES / "cobot_surface.toml"), "--format", "json")
     assert code == 0, err
     assert json.loads(text)
