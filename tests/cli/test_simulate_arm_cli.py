@@ -54,3 +54,11 @@ def test_arm_position_interface_example_runs():
 
     data = json.loads(out)
     assert list(data) == ["admittance"] and data["admittance"]["diverged_at"] is None
+    # MuJoCo's RK4 steps per sample: the accuracy rule's count for the example's 2501 samples.
+    from compliant.controllers.cartesian import arm_setup
+    from compliant.io.scenario import load_any
+    from compliant.simulate.multibody import substeps_for
+
+    sc = load_any(EXAMPLES / "arm_ur5_hand_guiding.toml")
+    expected = substeps_for(arm_setup(sc, "admittance"), sc.configuration, 0.002, samples=2501)
+    assert data["admittance"]["substeps"] == expected

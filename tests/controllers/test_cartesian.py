@@ -105,15 +105,44 @@ def test_admittance_joint_velocity_command_is_clipped():
     assert np.allclose(cmd0, np.concatenate([q, np.zeros(7)]), atol=1e-12)
 
 
-def test_rk4_step_resolves_the_contact_mode():
-    """``omega h <= 0.1`` with ``omega = sqrt(K_e / m_z)``, ``m_z`` the apparent mass along z."""
+def _rk4_oscillator_error(omega: float, T: float, N: int) -> float:
+    """One sample of ``x'' = -omega**2 x`` from ``(1, 0)`` in ``N`` hand-written RK4 steps: its
+    distance from the closed form ``(cos wT, -w sin wT)`` in the mode's own units."""
+    h = T / N
+    y = np.array([1.0, 0.0])
+
+    def f(y):
+        return np.array([y[1], -(omega**2) * y[0]])
+
+    for _ in range(N):
+        k1 = f(y)
+        k2 = f(y + 0.5 * h * k1)
+        k3 = f(y + 0.5 * h * k2)
+        k4 = f(y + h * k3)
+        y = y + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    exact = np.array([math.cos(omega * T), -omega * math.sin(omega * T)])
+    return float(np.hypot(y[0] - exact[0], (y[1] - exact[1]) / omega))
+
+
+def test_rk4_steps_bound_the_error_on_the_contact_mode():
+    """A stiff undamped table (5e7 N/m) on the Panda: the fastest plant mode is the contact's,
+    ``omega = sqrt(K_e / m_z)`` with ``m_z`` the apparent mass along z; it barely decays, so over
+    a 1000-sample run RK4's error on it adds up 1000 times. The step count chosen is the fewest
+    whose error per sample (hand-written RK4 against the closed form) is at most
+    ``RK4_TOL / 1000``."""
     from compliant.models.reduction import reduce_scenario
+    from compliant.simulate.multibody import RK4_TOL
 
     sc = arm_scenario(env=(5.0e7, 0.0, 0.02))
     m_z = float(reduce_scenario(sc).apparent_mass[0, 2])
     omega = math.sqrt(5.0e7 / m_z)
     setup = arm_setup(sc, Architecture.IMPEDANCE)
-    assert substeps_for(setup, np.array(PANDA_READY), 1e-3) == math.ceil(omega * 1e-3 / 0.1)
+    N = substeps_for(setup, np.array(PANDA_READY), 1e-3, samples=1000)
+    bound = RK4_TOL / 1000
+    assert _rk4_oscillator_error(omega, 1e-3, N) <= 1.02 * bound
+    assert _rk4_oscillator_error(omega, 1e-3, N - 1) > 0.98 * bound
+    # A shorter run needs fewer steps (the error has fewer samples to add up over).
+    assert substeps_for(setup, np.array(PANDA_READY), 1e-3, samples=100) < N
 
 
 @pytest.mark.parametrize(

@@ -7,7 +7,13 @@ import numpy as np
 import pytest
 
 from compliant.controllers.cartesian import arm_setup
-from compliant.models.parameters import Architecture, Interface, ParameterError, VelocityEstimate
+from compliant.models.parameters import (
+    Architecture,
+    Interface,
+    ParameterError,
+    TorqueLoop,
+    VelocityEstimate,
+)
 from compliant.models.reduction import axis_scenario, reduce_scenario
 from compliant.simulate.engine import simulate
 from compliant.simulate.multibody import (
@@ -50,6 +56,8 @@ def _one_joint_scenario(path, arch, **kw):
     "arch, extra",
     [
         (Architecture.IMPEDANCE, {}),
+        (Architecture.IMPEDANCE, dict(torque_loop=TorqueLoop(150.0))),
+        (Architecture.IMPEDANCE, dict(torque_loop=TorqueLoop(2000.0))),
         (
             Architecture.ADMITTANCE,
             dict(mass=(4.0,) * 6, interface=Interface.POSITION, servo=(2.0e4, 300.0)),
@@ -60,13 +68,16 @@ def test_one_joint_arm_equals_the_1dof_simulator(slider, arch, extra):
     """A one-joint slider along x in MuJoCo equals the 1-DOF loop of its reduction to 1e-6 m.
 
     The contact starts inside a sample (located by bisection in both), the
-    command is delayed one sample and the velocity is the backward difference.
+    command is delayed one sample and the velocity is the backward difference;
+    RK4 takes the steps :func:`substeps_for` chooses. The 1-DOF loop samples
+    the plant and the torque loop's lag exactly (matrix exponential): a
+    2 kHz lag (``-2 pi f_b T = -12.6``) needs several RK4 steps per sample.
     """
     sc = _one_joint_scenario(slider, arch, **extra)
     one = axis_scenario(sc, reduce_scenario(sc), 0, 0)
     assert not isinstance(one, str)
     ref = simulate(one, arch)
-    arm = simulate_arm(sc, arch, substeps=20)
+    arm = simulate_arm(sc, arch)
     assert ref.contact_switches == arm.contact_switches >= 1
     assert len(arm.x) == len(ref.x)
     assert np.max(np.abs(arm.x - ref.x)) < 1e-6

@@ -5,8 +5,9 @@ collision geometry dropped, the joints the arm model locks welded, no mesh
 file needed), with joint damping and armature set to Pinocchio's, and checked
 against Pinocchio at the start of every run: ``M(q)`` and ``g(q)`` must agree
 (to 1e-9 relative) or the run is refused. Between samples MuJoCo's RK4
-integrates with a step that resolves the fastest plant mode (``omega h <= 0.1``;
-at least one step per sample).
+integrates in the fewest steps per sample that keep its error on every mode of
+the plant's linearisation below ``RK4_TOL`` of the mode's amplitude over the
+run (:func:`substeps_for`; at least one step per sample).
 
 The environment is the explicit unilateral spring-damper of
 :mod:`compliant.models.arm_contact`, applied to the tool frame as an actuator
@@ -19,8 +20,9 @@ located by bisection to ``T_s / 2**20``, as the 1-DOF kernel does.
 
 Commands are held over each sample (ZOH) and delayed by whole samples:
 torque hardware applies the law's joint torques through motors (a first-order
-torque loop as MuJoCo's exact filter dynamics when ``torque_loop.bandwidth_hz``
-is set); position hardware tracks ``(q_c, qdot_c)`` with its joint PD servo
+torque loop, a MuJoCo filter actuator integrated by RK4 with the arm, when
+``torque_loop.bandwidth_hz`` is set; MuJoCo's exact-filter variant is
+first-order accurate under RK4); position hardware tracks ``(q_c, qdot_c)`` with its joint PD servo
 (continuous, MuJoCo actuators ``Kp (q_c - q) + Kv (qdot_c - v)`` clipped at
 the effort limits, :func:`compliant.controllers.cartesian.position_servo_torque`)
 and compensates gravity (MuJoCo's ``gravcomp``). Joint position limits and
@@ -49,8 +51,11 @@ from compliant.simulate.results import SETTLING_BAND, _not_decaying, run_summary
 
 #: Relative agreement of MuJoCo's and Pinocchio's ``M(q)`` and ``g(q)`` a run needs.
 DYNAMICS_RTOL = 1e-9
-#: Largest ``omega h`` of MuJoCo's RK4 step on the fastest plant mode.
-OMEGA_H = 0.1
+#: RK4's error on any plant mode over the run, relative to the mode's amplitude
+#: (:func:`substeps_for` chooses the steps per sample to keep it below this).
+RK4_TOL = 1e-3
+#: The most RK4 steps per sample a run may take.
+MAX_SUBSTEPS = 65536
 #: A switch of the contact inside a sample is located to ``T_s / 2**LOCATE_BITS``.
 LOCATE_BITS = 20
 
@@ -178,7 +183,7 @@ def build_mujoco(
             a.gaintype = mujoco.mjtGain.mjGAIN_FIXED
             a.gainprm[0] = 1.0
             if torque_bandwidth_hz > 0.0:
-                a.dyntype = mujoco.mjtDyn.mjDYN_FILTEREXACT
+                a.dyntype = mujoco.mjtDyn.mjDYN_FILTER
                 a.dynprm[0] = 1.0 / (2.0 * math.pi * torque_bandwidth_hz)
         else:
             assert law.servo is not None
@@ -245,13 +250,16 @@ def check_dynamics(arm: ArmModel, mj: MujocoArm, q: np.ndarray) -> None:
         )
 
 
-def substeps_for(setup: ArmSetup, q: np.ndarray, sample_time: float) -> int:
-    """RK4 steps per sample so that ``omega h <= OMEGA_H`` on the fastest plant mode.
+def plant_eigenvalues(
+    setup: ArmSetup, q: np.ndarray, torque_bandwidth_hz: float = 0.0
+) -> np.ndarray:
+    """Continuous eigenvalues (1/s) of the plant MuJoCo integrates, linearised at rest at ``q``.
 
-    The plant's continuous stiffness and damping are the contact's (along
-    ``n``), the joint damping and, on position hardware, the joint servo's;
-    its fastest rates are the eigenvalues of ``M^-1 K`` (squared frequency)
-    and ``M^-1 D`` (rate).
+    The joint states with the contact's stiffness and damping along ``n``
+    (in contact), the joint damping and, on position hardware, the joint
+    servo's (``M qdd = -K dq - D qdot``); with a torque loop
+    (``torque_bandwidth_hz > 0``) also each motor's first-order lag,
+    ``-2 pi f_b``.
     """
     law, contact, arm = setup.law, setup.contact, setup.law.arm
     data = arm.data()
@@ -267,11 +275,71 @@ def substeps_for(setup: ArmSetup, q: np.ndarray, sample_time: float) -> int:
     if law.interface is Interface.POSITION and law.servo is not None:
         K = K + np.diag(law.servo.stiffness)
         D = D + np.diag(law.servo.damping)
-    Minv = np.linalg.inv(M)
-    w2 = float(np.max(np.abs(np.linalg.eigvals(Minv @ K))))
-    rate = float(np.max(np.abs(np.linalg.eigvals(Minv @ D))))
-    fastest = max(math.sqrt(w2), rate)
-    return max(1, math.ceil(fastest * sample_time / OMEGA_H))
+    n = arm.n
+    A = np.zeros((2 * n, 2 * n))
+    A[:n, n:] = np.eye(n)
+    A[n:, :n] = -np.linalg.solve(M, K)
+    A[n:, n:] = -np.linalg.solve(M, D)
+    lam = np.linalg.eigvals(A)
+    if torque_bandwidth_hz > 0.0:
+        lam = np.concatenate([lam, [-2.0 * math.pi * torque_bandwidth_hz]])
+    return np.asarray(lam, complex)
+
+
+def rk4_mode_error(lam: np.ndarray, sample_time: float, substeps: np.ndarray) -> np.ndarray:
+    """RK4's error per sample on each mode, over the mode's memory (``(len(substeps), len(lam))``).
+
+    For a mode ``exp(lam t)`` RK4 in ``N`` steps of ``h = T / N`` gives
+    ``R(lam h)**N`` per sample, ``R(z) = 1 + z + z**2/2 + z**3/6 + z**4/24``,
+    where the exact map is ``z = exp(lam T)``. The error of one sample,
+    ``|R**N - z|``, recurs every sample and decays with the mode: over the run
+    it adds up to at most ``|R**N - z| / (1 - |z|)`` of the mode's amplitude
+    (geometric sum); the caller bounds ``1 / (1 - |z|)`` by the run's samples.
+    """
+    N = np.asarray(substeps, float)[:, None]
+    zh = lam[None, :] * (sample_time / N)
+    R = 1.0 + zh * (1.0 + zh * (0.5 + zh * (1.0 / 6.0 + zh / 24.0)))
+    with np.errstate(over="ignore", invalid="ignore"):
+        err = np.abs(R**N - np.exp(lam[None, :] * sample_time))
+    return np.where(np.isfinite(err), err, np.inf)
+
+
+def substeps_for(
+    setup: ArmSetup,
+    q: np.ndarray,
+    sample_time: float,
+    samples: int = 1000,
+    torque_bandwidth_hz: float = 0.0,
+) -> int:
+    """The fewest RK4 steps per sample that keep RK4's error on every plant mode below ``RK4_TOL``.
+
+    The modes are :func:`plant_eigenvalues` at ``q``; the error of mode
+    ``lam`` is :func:`rk4_mode_error` divided by ``max(1 - |z|, 1 / samples)``:
+    what the per-sample error adds up to over the mode's memory, at most the
+    run's ``samples``. A constant input (the held command) is integrated
+    exactly at equilibrium, so this bounds the error of the transient.
+
+    Raises
+    ------
+    ParameterError
+        Where no count up to ``MAX_SUBSTEPS`` is enough (the contact or the
+        servo is too stiff for the sample time).
+    """
+    lam = plant_eigenvalues(setup, q, torque_bandwidth_hz)
+    z = np.abs(np.exp(lam * sample_time))
+    memory = np.maximum(1.0 - z, 1.0 / max(int(samples), 1))
+    lo = 1
+    for hi in (64, 4096, MAX_SUBSTEPS):
+        N = np.arange(lo, hi + 1)
+        ok = np.all(rk4_mode_error(lam, sample_time, N) <= RK4_TOL * memory, axis=1)
+        if np.any(ok):
+            return int(N[np.argmax(ok)])
+        lo = hi + 1
+    raise ParameterError(
+        f"arm: MuJoCo's RK4 needs more than {MAX_SUBSTEPS} steps per sample "
+        f"(sample_time = {sample_time:g} s; fastest plant mode {np.max(np.abs(lam)):.3g} 1/s): "
+        "the contact or the joint servo is too stiff for the sample time"
+    )
 
 
 @dataclass(frozen=True)
@@ -323,8 +391,9 @@ class ArmSimulationResult:
         return np.hstack([along, self.q, self.qdot, self.tau])
 
     def summary(self) -> dict[str, Any]:
-        """JSON-ready summary: the keys of the 1-DOF ``simulate --json``."""
-        return run_summary(self)
+        """JSON-ready summary: the keys of the 1-DOF ``simulate --json``, and ``substeps``
+        (MuJoCo's RK4 steps per sample)."""
+        return {**run_summary(self), "substeps": self.substeps}
 
 
 def _stable(signals: list[np.ndarray], noisy: bool) -> bool:
@@ -415,10 +484,10 @@ def _simulate_arm(
         start = Start(q_start, np.zeros(arm.n))
     q = np.array(start.q, float)
     v = np.array(start.v, float)
-    N = substeps_for(setup, q, T) if substeps is None else int(substeps)
+    tb = sc.torque_loop.bandwidth_hz if law.interface is Interface.TORQUE else 0.0
+    N = substeps_for(setup, q, T, steps, tb) if substeps is None else int(substeps)
     if N < 1:
         raise ParameterError(f"substeps = {N}: must be >= 1")
-    tb = sc.torque_loop.bandwidth_hz if law.interface is Interface.TORQUE else 0.0
     mj = build_mujoco(setup, T, N, tb)
     check_dynamics(arm, mj, q)
     m = mj.model
