@@ -9,9 +9,10 @@ import pinocchio as pin
 import pytest
 
 from compliant.controllers.cartesian import arm_setup
+from compliant.models.arm import AxesFrame
 from compliant.models.parameters import Architecture, Interface, VelocityEstimate
 from compliant.simulate.multibody import substeps_for
-from tests.arm_cases import PANDA_READY, arm_scenario
+from tests.arm_cases import PANDA_READY, UR5_POSE, arm_scenario
 
 
 def franka_tau(J, q, dq, position, R, position_d, R_d, K, D, k_ns, q_ns):
@@ -174,6 +175,80 @@ def test_compiled_impedance_core_equals_the_numpy_path(velocity, cutoff_hz):
         J = pin.computeFrameJacobian(sc.arm.model, d2, q, sc.arm.frame_id, pin.LOCAL_WORLD_ALIGNED)
         given_cmd, _ = law.step(state, q, v, wrench, ref, d2, J)
         assert np.array_equal(given_cmd, fast_cmd)
+
+
+@pytest.mark.parametrize(
+    "model, q0, interface, axes, velocity, cutoff_hz",
+    [
+        ("panda", PANDA_READY, Interface.POSITION, AxesFrame.WORLD, VelocityEstimate.MEASURED, 0.0),
+        ("panda", PANDA_READY, Interface.TORQUE, AxesFrame.TOOL, VelocityEstimate.DIFFERENCE, 30.0),
+        ("ur5", UR5_POSE, Interface.POSITION, AxesFrame.TOOL, VelocityEstimate.DIFFERENCE, 30.0),
+        ("ur5", UR5_POSE, Interface.TORQUE, AxesFrame.WORLD, VelocityEstimate.MEASURED, 0.0),
+    ],
+)
+def test_compiled_admittance_core_equals_the_numpy_path(
+    model, q0, interface, axes, velocity, cutoff_hz
+):
+    """The compiled admittance core and the numpy path give the same command and next state
+    (7 and 6 joints, both interfaces, world and tool axes, a moving reference, a velocity limit
+    that clips), from states with a virtual offset in every axis and ``q_c`` away from ``q``."""
+    from dataclasses import replace
+
+    sc = arm_scenario(
+        model,
+        q=q0,
+        mass=(2.0,) * 3 + (0.05,) * 3,
+        interface=interface,
+        axes_frame=axes,
+        servo=(2000.0, 40.0),
+        velocity=velocity,
+        cutoff_hz=cutoff_hz,
+        reference=0.01,
+    )
+    setup = arm_setup(sc, Architecture.ADMITTANCE)
+    law = setup.law
+    slow = replace(law, compiled=False)
+    assert law._core and not slow._core
+    n = sc.arm.n
+    rng = np.random.default_rng(5)
+    ref = setup.reference(0.01, 0.02, -0.3)
+    for k in range(4):
+        q = np.array(q0) + rng.normal(0, 0.05, n)
+        v = rng.normal(0, 0.2, n)
+        wrench = rng.normal(0, 5.0, 6)
+        state = law.initial_state(q - 1e-3 * v, rng.normal(0, 5.0, 6), sc.arm.data())
+        state[n + 6 : n + 18] += rng.normal(0, 0.02, 12)  # x_c, v_c off the reference
+        if k == 3:
+            state[n + 12 : n + 15] += 3.0  # v_c fast: the joint velocity limit clips
+        state[n + 18 :] += rng.normal(0, 0.01, n)  # q_c off q
+        fast_cmd, fast_next = law.step(state, q, v, wrench, ref, sc.arm.data())
+        slow_cmd, slow_next = slow.step(state, q, v, wrench, ref, sc.arm.data())
+        assert (
+            fast_cmd.shape
+            == slow_cmd.shape
+            == ((2 * n,) if interface is Interface.POSITION else (n,))
+        )
+        assert np.allclose(fast_cmd, slow_cmd, rtol=1e-11, atol=1e-11)
+        assert np.allclose(fast_next, slow_next, rtol=1e-11, atol=1e-13)
+    if interface is Interface.POSITION:
+        assert np.any(np.isclose(np.abs(fast_cmd[n:]), sc.arm.velocity_limit))
+
+
+def test_compiled_rotations_equal_pinocchio():
+    """The core's ``log`` and ``exp`` against Pinocchio's ``log3``/``exp3``: small, moderate and
+    near-half-turn angles (the last refused, for the numpy path)."""
+    from compliant.controllers.cartesian import _so3_exp, _so3_log
+
+    rng = np.random.default_rng(7)
+    for angle in (0.0, 1e-9, 3e-5, 2e-4, 0.3, 2.0, 3.1):
+        for _ in range(3):
+            axis = rng.normal(size=3)
+            w = angle * axis / np.linalg.norm(axis)
+            R = pin.exp3(w)
+            assert np.allclose(_so3_exp(w), R, rtol=0, atol=1e-15)
+            assert np.allclose(_so3_log(R), pin.log3(R), rtol=0, atol=1e-12)
+    with pytest.raises(np.linalg.LinAlgError):
+        _so3_log(pin.exp3(np.array([0.0, math.pi - 1e-5, 0.0])))
 
 
 def test_compiled_core_falls_back_at_a_singular_jacobian():

@@ -294,6 +294,41 @@ class CartesianLaw(ABC):
 
 
 @nb.njit(cache=True)
+def _jjt_solve(J: np.ndarray, b: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
+    """``(J J^T)^-1 b`` for a 6 x n ``J`` by Cholesky, written out for 6 x 6 (BLAS and LAPACK
+    calls on matrices this small cost more than the arithmetic); raises ``LinAlgError`` where
+    ``J J^T`` is not positive definite (``J`` rank-deficient)."""
+    n = J.shape[1]
+    L = np.zeros((6, 6))
+    for i in range(6):
+        for c in range(i + 1):
+            acc = 0.0
+            for j in range(n):
+                acc += J[i, j] * J[c, j]
+            for k in range(c):
+                acc -= L[i, k] * L[c, k]
+            if c < i:
+                L[i, c] = acc / L[c, c]
+            elif acc > 0.0:
+                L[i, i] = math.sqrt(acc)
+            else:
+                raise np.linalg.LinAlgError("J J^T is not positive definite")
+    y = np.empty(6)
+    for i in range(6):
+        acc = b[i]
+        for k in range(i):
+            acc -= L[i, k] * y[k]
+        y[i] = acc / L[i, i]
+    x = np.empty(6)
+    for i in range(5, -1, -1):
+        acc = y[i]
+        for k in range(i + 1, 6):
+            acc -= L[k, i] * x[k]
+        x[i] = acc / L[i, i]
+    return x
+
+
+@nb.njit(cache=True)
 def _impedance_core(
     J: np.ndarray,
     p: np.ndarray,
@@ -343,44 +378,199 @@ def _impedance_core(
     w_ns = np.empty(n)
     for j in range(n):
         w_ns[j] = k_ns * (posture[j] - q[j]) - damp_ns * v_hat[j]
-    # (J J^T) y = J w_ns by Cholesky, written out for 6 x 6: BLAS and LAPACK calls on
-    # matrices this small cost more than the arithmetic.
-    L = np.zeros((6, 6))
     b = np.empty(6)
     for i in range(6):
         acc = 0.0
         for j in range(n):
             acc += J[i, j] * w_ns[j]
         b[i] = acc
-        for c in range(i + 1):
-            acc = 0.0
-            for j in range(n):
-                acc += J[i, j] * J[c, j]
-            for k in range(c):
-                acc -= L[i, k] * L[c, k]
-            if c < i:
-                L[i, c] = acc / L[c, c]
-            elif acc > 0.0:
-                L[i, i] = math.sqrt(acc)
-            else:
-                raise np.linalg.LinAlgError("J J^T is not positive definite")
-    y = np.empty(6)
-    for i in range(6):
-        acc = b[i]
-        for k in range(i):
-            acc -= L[i, k] * y[k]
-        y[i] = acc / L[i, i]
-    x = np.empty(6)
-    for i in range(5, -1, -1):
-        acc = y[i]
-        for k in range(i + 1, 6):
-            acc -= L[k, i] * x[k]
-        x[i] = acc / L[i, i]
+    x = _jjt_solve(J, b)
     for j in range(n):
         acc = w_ns[j] + g[j]
         for i in range(6):
             acc += J[i, j] * (F[i] - x[i])
         out[j] = min(max(acc, -limit[j]), limit[j])
+    return out
+
+
+@nb.njit(cache=True)
+def _so3_log(R: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
+    """``log(R)`` as a rotation vector (3), as Pinocchio's ``log3`` away from a half turn;
+    raises ``LinAlgError`` within ``sin(theta) < 1e-3`` of it (the caller's numpy path)."""
+    a0 = R[2, 1] - R[1, 2]
+    a1 = R[0, 2] - R[2, 0]
+    a2 = R[1, 0] - R[0, 1]
+    s = 0.5 * math.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
+    c = min(max(0.5 * (R[0, 0] + R[1, 1] + R[2, 2] - 1.0), -1.0), 1.0)
+    if c < 0.0 and s < 1e-3:
+        raise np.linalg.LinAlgError("rotation near a half turn")
+    theta = math.atan2(s, c)
+    if theta < 1e-4:  # theta / (2 sin theta), Taylor
+        t2 = theta * theta
+        k = 0.5 * (1.0 + t2 / 6.0 + 7.0 * t2 * t2 / 360.0)
+    else:
+        k = theta / (2.0 * s)
+    out = np.empty(3)
+    out[0] = k * a0
+    out[1] = k * a1
+    out[2] = k * a2
+    return out
+
+
+@nb.njit(cache=True)
+def _so3_exp(w: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
+    """``exp([w]x)`` (Rodrigues), as Pinocchio's ``exp3``."""
+    t2 = w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
+    theta = math.sqrt(t2)
+    if theta < 1e-4:
+        A = 1.0 - t2 / 6.0 + t2 * t2 / 120.0
+        B = 0.5 - t2 / 24.0 + t2 * t2 / 720.0
+    else:
+        A = math.sin(theta) / theta
+        h = math.sin(0.5 * theta)
+        B = 2.0 * h * h / t2
+    K = np.zeros((3, 3))
+    K[0, 1], K[0, 2], K[1, 2] = -w[2], w[1], -w[0]
+    K[1, 0], K[2, 0], K[2, 1] = w[2], -w[1], w[0]
+    R = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            K2 = 0.0
+            for k in range(3):
+                K2 += K[i, k] * K[k, j]
+            R[i, j] = (1.0 if i == j else 0.0) + A * K[i, j] + B * K2
+    return R
+
+
+@nb.njit(cache=True)
+def _rot_times_transpose(A: np.ndarray, B: np.ndarray) -> np.ndarray:  # pragma: no cover
+    """``A B^T`` for 3 x 3 rotations."""
+    out = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            out[i, j] = A[i, 0] * B[j, 0] + A[i, 1] * B[j, 1] + A[i, 2] * B[j, 2]
+    return out
+
+
+@nb.njit(cache=True)
+def _admittance_core(
+    J_c: np.ndarray,
+    p_c: np.ndarray,
+    R_c: np.ndarray,
+    ref_p: np.ndarray,
+    ref_R: np.ndarray,
+    ref_twist: np.ndarray,
+    ref_acc: np.ndarray,
+    q: np.ndarray,
+    v: np.ndarray,
+    state: np.ndarray,
+    wrench: np.ndarray,
+    g: np.ndarray,
+    base_p: np.ndarray,
+    base_R: np.ndarray,
+    Ra0: np.ndarray,
+    Phi: np.ndarray,
+    Gam: np.ndarray,
+    vlim: np.ndarray,
+    Kp: np.ndarray,
+    Kd: np.ndarray,
+    limit: np.ndarray,
+    alpha: float,
+    T: float,
+    difference: bool,
+    position: bool,
+) -> np.ndarray:  # pragma: no cover - compiled
+    """One sample of :meth:`CartesianAdmittance.step` for ``n >= 6``, compiled.
+
+    The same arithmetic as the numpy path (``_sense``; the per-axis virtual
+    maps ``z' = Phi z + Gamma r``; one Newton step of inverse kinematics from
+    ``q_c`` to the virtual pose with ``J^+ = J^T (J J^T)^-1``; ``qdot_c =
+    clip(J^+ R_a0 v_c')``; on torque hardware the servo in software plus ``g``).
+    ``J_c, p_c, R_c``: the tool Jacobian and pose at ``q_c`` (Pinocchio, from the
+    caller). Returns ``[command (2n position, n torque), next state]`` in one
+    array. Raises ``LinAlgError`` where the numpy path must take over (``J_c``
+    rank-deficient, a rotation near a half turn).
+    """
+    n = q.shape[0]
+    nc = 2 * n if position else n
+    out = np.empty(nc + state.shape[0])
+    nxt = out[nc:]
+    v_hat = np.empty(n)
+    for i in range(n):
+        v_hat[i] = (q[i] - state[i]) / T if difference else v[i]
+        nxt[i] = q[i]
+    f_hat = np.empty(6)
+    for i in range(6):
+        w = wrench[i]
+        f_hat[i] = alpha * state[n + i] + (1.0 - alpha) * w if alpha > 0.0 else w
+        nxt[n + i] = f_hat[i]
+    # The reference's offset from the base pose, in the virtual axes (R_a0^T e).
+    e_ref = np.empty(6)
+    rot = _so3_log(_rot_times_transpose(ref_R, base_R))
+    for i in range(3):
+        e_ref[i] = ref_p[i] - base_p[i]
+        e_ref[3 + i] = rot[i]
+    x1 = np.empty(6)
+    v1 = np.empty(6)
+    r = np.zeros(6)
+    for a in range(6):
+        fa = 0.0
+        xd = 0.0
+        vd = 0.0
+        ad = 0.0
+        for i in range(6):
+            fa += Ra0[i, a] * f_hat[i]
+            xd += Ra0[i, a] * e_ref[i]
+            vd += Ra0[i, a] * ref_twist[i]
+            ad += Ra0[i, a] * ref_acc[i]
+        r[2], r[3], r[4], r[5] = fa, xd, vd, ad
+        xc = state[n + 6 + a]
+        vc = state[n + 12 + a]
+        x1[a] = Phi[a, 0, 0] * xc + Phi[a, 0, 1] * vc
+        v1[a] = Phi[a, 1, 0] * xc + Phi[a, 1, 1] * vc
+        for j in range(6):
+            x1[a] += Gam[a, 0, j] * r[j]
+            v1[a] += Gam[a, 1, j] * r[j]
+        nxt[n + 6 + a] = x1[a]
+        nxt[n + 12 + a] = v1[a]
+    # The virtual pose (world axes) and the pose error at q_c.
+    off = np.empty(6)
+    vel = np.empty(6)
+    for i in range(6):
+        acc = 0.0
+        accv = 0.0
+        for a in range(6):
+            acc += Ra0[i, a] * x1[a]
+            accv += Ra0[i, a] * v1[a]
+        off[i] = acc
+        vel[i] = accv
+    R_t = np.empty((3, 3))
+    E = _so3_exp(off[3:])
+    for i in range(3):
+        for j in range(3):
+            R_t[i, j] = E[i, 0] * base_R[0, j] + E[i, 1] * base_R[1, j] + E[i, 2] * base_R[2, j]
+    e = np.empty(6)
+    rot_c = _so3_log(_rot_times_transpose(R_c, R_t))
+    for i in range(3):
+        e[i] = p_c[i] - (base_p[i] + off[i])
+        e[3 + i] = rot_c[i]
+    y = _jjt_solve(J_c, e)
+    yv = _jjt_solve(J_c, vel)
+    for j in range(n):
+        dq = 0.0
+        dv = 0.0
+        for i in range(6):
+            dq += J_c[i, j] * y[i]
+            dv += J_c[i, j] * yv[i]
+        qc1 = state[n + 18 + j] - dq
+        qd = min(max(dv, -vlim[j]), vlim[j])
+        nxt[n + 18 + j] = qc1
+        if position:
+            out[j] = qc1
+            out[n + j] = qd
+        else:
+            tau = Kp[j] * (qc1 - q[j]) + Kd[j] * (qd - v_hat[j]) + g[j]
+            out[j] = min(max(tau, -limit[j]), limit[j])
     return out
 
 
@@ -553,8 +743,14 @@ class CartesianAdmittance(CartesianLaw):
     architecture: Architecture = Architecture.ADMITTANCE
     #: Reference pose at the configuration (the axes of the virtual offset for ``tool``).
     base: Pose | None = None
+    #: Run the compiled core (:func:`_admittance_core`) where it applies: ``n >= 6`` and
+    #: no continuous joint. False: numpy throughout.
+    compiled: bool = True
     _Phi: Any = field(init=False, repr=False, default=None)
     _Gam: Any = field(init=False, repr=False, default=None)
+    _core: bool = field(init=False, repr=False, default=False)
+    _constants: tuple[Any, ...] = field(init=False, repr=False, default=())
+    _no_gravity: Any = field(init=False, repr=False, default=None)
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -575,6 +771,27 @@ class CartesianAdmittance(CartesianLaw):
         Phi, Gam = _virtual_maps(self)
         object.__setattr__(self, "_Phi", Phi)
         object.__setattr__(self, "_Gam", Gam)
+        core = self.compiled and self.arm.n >= 6 and int(self.arm.model.nq) == self.arm.n
+        object.__setattr__(self, "_core", core)
+        c = np.ascontiguousarray
+        # The core's constant arguments after g, in its order.
+        constants = (
+            c(self.base.p, float),
+            c(self.base.R, float),
+            c(self._axes0(), float),
+            c(Phi, float),
+            c(Gam, float),
+            c(self.arm.velocity_limit, float),
+            c(self.servo.stiffness, float),
+            c(self.servo.damping, float),
+            c(self._limit, float),
+            float(self.filter_alpha),
+            float(self.sample_time),
+            self.velocity_estimate is VelocityEstimate.DIFFERENCE,
+            self.interface is Interface.POSITION,
+        )
+        object.__setattr__(self, "_constants", constants)
+        object.__setattr__(self, "_no_gravity", np.zeros(self.n))
 
     @property
     def law_states(self) -> int:
@@ -608,6 +825,46 @@ class CartesianAdmittance(CartesianLaw):
         data: Any,
         J: np.ndarray | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
+        if self._core:
+            n = self.n
+            model, fid = self.arm.model, self.arm.frame_id
+            J_c = pin.computeFrameJacobian(model, data, state[n + 18 :], fid, _LWA)
+            oMf = data.oMf[fid]
+            position = self.interface is Interface.POSITION
+            g = self._no_gravity if position else pin.computeGeneralizedGravity(model, data, q)
+            try:
+                out = _admittance_core(
+                    J_c,
+                    oMf.translation,
+                    oMf.rotation,
+                    ref.pose.p,
+                    ref.pose.R,
+                    ref.twist,
+                    ref.acceleration,
+                    q,
+                    v,
+                    state,
+                    wrench,
+                    g,
+                    *self._constants,
+                )
+            except np.linalg.LinAlgError:  # J J^T singular, a half turn: the numpy path
+                return self._step_numpy(state, q, v, wrench, ref, data, J)
+            nc = 2 * n if position else n
+            return out[:nc], out[nc:]
+        return self._step_numpy(state, q, v, wrench, ref, data, J)
+
+    def _step_numpy(
+        self,
+        state: np.ndarray,
+        q: np.ndarray,
+        v: np.ndarray,
+        wrench: np.ndarray,
+        ref: CartesianReference,
+        data: Any,
+        J: np.ndarray | None,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`step` in numpy: every case (the compiled core's too)."""
         n = self.n
         assert self.base is not None and self.servo is not None
         v_hat, f_hat = self._sense(state, q, v, wrench)
