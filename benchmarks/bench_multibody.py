@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import mujoco
@@ -30,6 +31,8 @@ import pinocchio as pin
 from compliant._threads import single_threaded_blas
 from compliant.controllers.cartesian import arm_setup
 from compliant.io.scenario import load_any
+from compliant.models.parameters import Interface
+from compliant.models.reduction import JointServo
 from compliant.simulate.multibody import build_mujoco, simulate_arm, substeps_for
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -109,23 +112,79 @@ def main() -> None:
         f"({1 / per_plain:5.1f}x faster than real time)"
     )
     print(f"ratio (plain / compliant): {per_plain / per_ours:.1f}x")
-    # Cartesian admittance on a joint position interface: the stiff joint servo, not
-    # the law, sets the cost (RK4 steps per sample from the accuracy rule).
-    name = "arm_ur5_hand_guiding.toml"
-    arm_sc = load_any(ROOT / "examples" / name)
-    setup = arm_setup(arm_sc, "admittance")
-    n = substeps_for(setup, arm_sc.configuration, arm_sc.control.sample_time)
-    simulate_arm(arm_sc, "admittance", duration=0.05)
+    # Cartesian admittance on a joint position interface: the stiff joint servo sets the RK4
+    # steps per sample. The obvious alternative: a fixed step rule on the fastest plant mode
+    # (omega h <= 0.1, the rule this tool used before) and the law in numpy.
+    for label, arm_sc in admittance_cases():
+        time_admittance(label, arm_sc)
+
+
+def time_admittance(label: str, sc) -> None:
+    """One admittance case: compliant's run against the fixed step rule with the numpy law."""
+    setup = arm_setup(sc, "admittance")
+    T = sc.control.sample_time
+    samples = int(round(SIMULATED / T)) + 1
+    n = substeps_for(setup, sc.configuration, T, samples)
+    n_old = omega_h_rule(setup, sc.configuration, T)
+    numpy_law = replace(setup, law=replace(setup.law, compiled=False))
+    simulate_arm(sc, "admittance", duration=0.05)
+
+    def old_way() -> None:
+        simulate_arm(sc, "admittance", duration=SIMULATED / 4, substeps=n_old, setup=numpy_law)
+
+    mine, old = math.inf, math.inf
     with single_threaded_blas():
-        adm = min(
-            cpu(lambda: simulate_arm(arm_sc, "admittance", duration=SIMULATED / 4))
-            for _ in range(2)
-        )
-    per = adm / (SIMULATED / 4)
+        for _ in range(3):
+            mine = min(mine, cpu(lambda: simulate_arm(sc, "admittance", duration=SIMULATED)))
+            old = min(old, 4 * cpu(old_way))
+    per, per_old = mine / SIMULATED, old / SIMULATED
     print(
-        f"{name}, admittance on the joint servo ({n} RK4 steps per sample): "
-        f"{per:6.3f} CPU s per simulated s ({1 / per:5.2f}x real time)"
+        f"{label}: {per:6.3f} CPU s per simulated s ({1 / per:5.1f}x real time, "
+        f"{n} RK4 steps per sample); omega h <= 0.1 ({n_old} steps) and the numpy law: "
+        f"{per_old:6.3f} ({1 / per_old:5.2f}x real time); ratio {per_old / per:.1f}x"
     )
+
+
+#: Franka's joint impedance gains (iamlab-cmu/franka-interface,
+#: ``joint_impedance_feedback_controller.h``: ``k_gains_``, ``d_gains_``), as the joint PD servo
+#: of a Panda on its joint position interface.
+FRANKA_JOINT_GAINS = (
+    (600.0, 600.0, 600.0, 600.0, 250.0, 150.0, 50.0),
+    (50.0, 50.0, 50.0, 50.0, 30.0, 25.0, 15.0),
+)
+
+
+def admittance_cases():
+    """The Panda surface example on its position interface (7 joints, 1 kHz, Franka's joint
+    gains as the servo, a 2 kg / 0.05 kg m^2 virtual mass), and the UR5 example (500 Hz)."""
+    sc = load_any(ROOT / "examples" / "arm_panda_surface.toml")
+    servo = JointServo(np.array(FRANKA_JOINT_GAINS[0]), np.array(FRANKA_JOINT_GAINS[1]))
+    panda = replace(
+        sc,
+        interface=Interface.POSITION,
+        joint_servo=servo,
+        target=replace(sc.target, mass=(2.0,) * 3 + (0.05,) * 3),
+    )
+    yield "Panda surface example, admittance on the joint position interface, 1 kHz", panda
+    ur5 = load_any(ROOT / "examples" / "arm_ur5_hand_guiding.toml")
+    yield "UR5 hand-guiding example, admittance on the joint position interface, 500 Hz", ur5
+
+
+def omega_h_rule(setup, q, T: float) -> int:
+    """``ceil(omega T / 0.1)`` with ``omega`` the fastest of ``sqrt(eig(M^-1 K))`` and
+    ``eig(M^-1 D)`` (contact, joint damping and servo): the fixed step rule."""
+    arm, contact, servo = setup.law.arm, setup.contact, setup.law.servo
+    data = arm.data()
+    M = pin.crba(arm.model, data, q)
+    M = np.triu(M) + np.triu(M, 1).T
+    J = pin.computeFrameJacobian(arm.model, data, q, arm.frame_id, pin.LOCAL_WORLD_ALIGNED)
+    Jn = contact.direction @ J
+    K = contact.stiffness * np.outer(Jn, Jn) + np.diag(servo.stiffness)
+    D = contact.damping * np.outer(Jn, Jn) + np.diag(arm.damping) + np.diag(servo.damping)
+    Minv = np.linalg.inv(M)
+    w2 = np.max(np.abs(np.linalg.eigvals(Minv @ K)))
+    rate = np.max(np.abs(np.linalg.eigvals(Minv @ D)))
+    return max(1, math.ceil(max(math.sqrt(w2), rate) * T / 0.1))
 
 
 if __name__ == "__main__":

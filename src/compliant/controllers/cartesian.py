@@ -116,10 +116,10 @@ def position_servo_torque(
 
     ``clip(Kp (q_c - q) + Kv (qdot_c - v), -tau_max, tau_max)`` with
     ``command = [q_c, qdot_c]``; the hardware adds ``g(q)`` on top (MuJoCo's
-    ``gravcomp`` in the simulator).
+    ``gravcomp`` in the simulator). Arrays may carry leading batch axes (one row per sample).
     """
-    n = q.shape[0]
-    tau = servo.stiffness * (command[:n] - q) + servo.damping * (command[n:] - v)
+    n = q.shape[-1]
+    tau = servo.stiffness * (command[..., :n] - q) + servo.damping * (command[..., n:] - v)
     return np.clip(tau, -effort_limit, effort_limit)
 
 
@@ -285,7 +285,10 @@ class CartesianLaw(ABC):
         """
 
     def along(self, state: np.ndarray, ref_offset: np.ndarray) -> np.ndarray:
-        """``(x_c, v_c)`` as world-axes 6-vectors (12); impedance: the reference ``ref_offset``."""
+        """``(x_c, v_c)`` as world-axes 6-vectors (12); impedance: the reference ``ref_offset``.
+
+        ``state`` may be several states stacked on leading axes (then ``(..., 12)``).
+        """
         return np.asarray(ref_offset, float)
 
     def _limit_torque(self, tau: np.ndarray) -> np.ndarray:
@@ -751,6 +754,7 @@ class CartesianAdmittance(CartesianLaw):
     _core: bool = field(init=False, repr=False, default=False)
     _constants: tuple[Any, ...] = field(init=False, repr=False, default=())
     _no_gravity: Any = field(init=False, repr=False, default=None)
+    _Ra0: Any = field(init=False, repr=False, default=None)
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -807,13 +811,18 @@ class CartesianAdmittance(CartesianLaw):
         return s
 
     def _axes0(self) -> np.ndarray:
-        assert self.base is not None
-        return np.eye(6) if self.axes_frame is AxesFrame.WORLD else _blockrot(self.base.R)
+        """``R_a0``: world from the virtual offset's axes (6 x 6, constant; computed once)."""
+        if self._Ra0 is None:
+            assert self.base is not None
+            Ra0 = np.eye(6) if self.axes_frame is AxesFrame.WORLD else _blockrot(self.base.R)
+            object.__setattr__(self, "_Ra0", Ra0)
+        return self._Ra0
 
     def along(self, state: np.ndarray, ref_offset: np.ndarray) -> np.ndarray:
-        Ra0 = self._axes0()
         n = self.n
-        return np.concatenate([Ra0 @ state[n + 6 : n + 12], Ra0 @ state[n + 12 : n + 18]])
+        S = state[..., n + 6 : n + 18]
+        virtual = S.reshape(*S.shape[:-1], 2, 6) @ self._axes0().T
+        return virtual.reshape(S.shape)
 
     def step(
         self,

@@ -518,8 +518,7 @@ def _simulate_arm(
     XD: list[float] = []
     F: list[float] = []
     C: list[bool] = []
-    XC: list[float] = []
-    VC: list[float] = []
+    STATES: list[np.ndarray] = []
     Q: list[np.ndarray] = []
     QD: list[np.ndarray] = []
     TAU: list[np.ndarray] = []
@@ -567,18 +566,16 @@ def _simulate_arm(
         F.append(f)
         C.append(touching)
         if virtual:
-            xc = law.along(state, zeros12)
-            XC.append(n_dir @ xc[:6])
-            VC.append(n_dir @ xc[6:])
+            STATES.append(state)  # x_c, v_c along the axis from these after the run
         Q.append(q)
         QD.append(v)
         JT.append(J)
+        # The applied command: torque hardware's joint torques, position hardware's (q_c, qdot_c)
+        # (its servo's torque follows from the recorded q, qdot after the run).
+        TAU.append(applied)
         if torque:
-            TAU.append(applied)
             joint_command = applied
         else:
-            assert servo is not None
-            TAU.append(position_servo_torque(servo, arm.effort_limit, q, v, applied))
             joint_command = applied[:nq] + servo_ratio * applied[nq:]
         if joints is not None:
             joints[:] = joint_command
@@ -626,13 +623,19 @@ def _simulate_arm(
     rec[:, 0] = np.arange(end) * T
     rec[:, 1], rec[:, 2], rec[:, 3], rec[:, 7] = X, XD, F, C
     if virtual:
-        rec[:, 5], rec[:, 6] = XC, VC
+        xv = law.along(np.array(STATES).reshape(end, -1), zeros12)
+        rec[:, 5], rec[:, 6] = xv[:, :6] @ n_dir, xv[:, 6:] @ n_dir
     else:  # impedance: the command is the reference
         rec[:, 5], rec[:, 6] = ref[:end, 1], ref[:end, 2]
     shape = (end, nq)
     Qa = np.array(Q).reshape(shape)
     QDa = np.array(QD).reshape(shape)
-    TAUa = np.array(TAU).reshape(shape)
+    if torque:
+        TAUa = np.array(TAU).reshape(shape)
+    else:  # the servo's torque in every sample, at once (the same arithmetic per element)
+        assert servo is not None
+        cmd = np.array(TAU).reshape(end, 2 * nq)
+        TAUa = position_servo_torque(servo, arm.effort_limit, Qa, QDa, cmd)
     JTa = np.array(JT).reshape(end, 6, nq).transpose(0, 2, 1)
     qp = q_pin_function(arm)
     G = np.array([pin.computeGeneralizedGravity(arm.model, pdata, qp(qk)) for qk in Qa])
