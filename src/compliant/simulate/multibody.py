@@ -14,9 +14,14 @@ The environment is the explicit unilateral spring-damper of
 on a site transmission measured from a fixed reference site on the surface
 (its length is the penetration along ``n``, its velocity the rate): the force
 ``gate * (-K_e d - D_e d')`` clipped to ``<= 0`` is exactly the scenario's
-``K_e`` (not MuJoCo's ``solref``). The gate is 1 while in contact; a sample in
-which the contact starts or ends is re-integrated in two parts, the switch
-located by bisection to ``T_s / 2**20``, as the 1-DOF kernel does.
+``K_e`` (not MuJoCo's ``solref``). The gate is 1 while the contact pushes
+(``d > 0`` and ``K_e d + D_e d' > 0``: the 1-DOF kernel's contact mode, whose
+guard is ``min(d, K_e d + D_e d')``), so the clip never acts inside an RK4
+step; a sample in which the contact starts or stops pushing is re-integrated
+in two parts, the switch located by bisection to ``T_s / 2**20``, as the 1-DOF
+kernel does. (Gated on ``d > 0`` alone, the clip of a damper leaving the
+surface acts inside the steps, and RK4's error on a stiff contact is of
+first order in the step.)
 
 Commands are held over each sample (ZOH) and delayed by whole samples:
 torque hardware applies the law's joint torques through motors (a first-order
@@ -525,7 +530,7 @@ def _simulate_arm(
     JT: list[np.ndarray] = []
     servo = law.servo
     servo_ratio = None if servo is None else servo.damping / servo.stiffness
-    x_e = contact.position
+    x_e, k_e, d_e = contact.position, contact.stiffness, contact.damping
     ctrl = d.ctrl
     joints = d.ctrl[_block(mj.joint_actuators)] if _is_block(mj.joint_actuators) else None
     acts, env_act = mj.joint_actuators, mj.env_actuator
@@ -560,7 +565,7 @@ def _simulate_arm(
             applied = buffer.pop(0)
         else:
             applied = cmd
-        touching = x > x_e
+        touching = x > x_e and k_e * (x - x_e) + d_e * xdot > 0.0  # the contact pushes
         X.append(x)
         XD.append(xdot)
         F.append(f)
@@ -595,7 +600,7 @@ def _simulate_arm(
             diverged = k + 1
             reason = _divergence(x, x_start, limit, q, v)
             break
-        if (x > x_e) != touching:
+        if (x > x_e and k_e * (x - x_e) + d_e * xdot > 0.0) != touching:
             if light:  # the sample's start: Q[k], QD[k] at t = k T
                 saved[0] = k * T
                 saved[1 : 1 + nq] = Q[k]
@@ -604,7 +609,7 @@ def _simulate_arm(
                 m,
                 d,
                 (saved, signature),
-                lambda: contact.coordinate(d.qpos[mj.qpos], pdata) > x_e,
+                lambda: contact.pushes(d.qpos[mj.qpos], d.qvel[mj.dof], pdata),
                 touching,
                 T,
                 N,
