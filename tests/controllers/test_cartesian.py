@@ -273,3 +273,27 @@ def test_compiled_core_falls_back_at_a_singular_jacobian():
     cmd, nxt = law.step(state, q, v, np.zeros(6), ref, arm.data())
     cmd0, nxt0 = replace(law, compiled=False).step(state, q, v, np.zeros(6), ref, arm.data())
     assert np.array_equal(cmd, cmd0) and np.array_equal(nxt, nxt0)
+
+
+def test_compiled_admittance_core_falls_back_near_a_singularity():
+    """The UR5 stretched out (elbow at 0, ``cond(J) ~ 1e16``): ``J J^T`` factors in floating
+    point but a pivot is ~1e-16 of its scale; the core refuses it and the step is the numpy
+    path's, bit for bit (a reviewer found the two 232 rad apart in ``q_c`` before)."""
+    from dataclasses import replace
+
+    sc = arm_scenario(
+        "ur5", q=UR5_POSE, mass=(2.0,) * 3 + (0.05,) * 3, interface=Interface.POSITION,
+        servo=(2000.0, 40.0), reference=0.01,
+    )  # fmt: skip
+    setup = arm_setup(sc, Architecture.ADMITTANCE)
+    law, arm = setup.law, sc.arm
+    q = np.array([0.0, -1.57, 0.0, -1.57, -1.57, 0.0])
+    J = pin.computeFrameJacobian(arm.model, arm.data(), q, arm.frame_id, pin.LOCAL_WORLD_ALIGNED)
+    assert np.linalg.cond(J) > 1e12
+    state = law.initial_state(q, np.zeros(6), arm.data())
+    state[arm.n + 6 : arm.n + 9] += 0.01
+    ref = setup.reference(0.01)
+    cmd, nxt = law.step(state, q, np.zeros(6), np.zeros(6), ref, arm.data())
+    slow = replace(law, compiled=False)
+    cmd0, nxt0 = slow.step(state, q, np.zeros(6), np.zeros(6), ref, arm.data())
+    assert np.array_equal(cmd, cmd0) and np.array_equal(nxt, nxt0)

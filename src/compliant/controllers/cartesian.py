@@ -299,9 +299,17 @@ class CartesianLaw(ABC):
 @nb.njit(cache=True)
 def _jjt_solve(J: np.ndarray, b: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
     """``(J J^T)^-1 b`` for a 6 x n ``J`` by Cholesky, written out for 6 x 6 (BLAS and LAPACK
-    calls on matrices this small cost more than the arithmetic); raises ``LinAlgError`` where
-    ``J J^T`` is not positive definite (``J`` rank-deficient)."""
+    calls on matrices this small cost more than the arithmetic); raises ``LinAlgError`` where a
+    pivot falls to ``1e-12`` of ``J J^T``'s largest diagonal entry or below (``J`` rank-deficient
+    or nearly so, ``cond(J) >~ 1e6``: the caller's numpy path takes over)."""
     n = J.shape[1]
+    scale = 0.0
+    for i in range(6):
+        d = 0.0
+        for j in range(n):
+            d += J[i, j] * J[i, j]
+        scale = max(scale, d)
+    floor = 1e-12 * scale
     L = np.zeros((6, 6))
     for i in range(6):
         for c in range(i + 1):
@@ -312,10 +320,10 @@ def _jjt_solve(J: np.ndarray, b: np.ndarray) -> np.ndarray:  # pragma: no cover 
                 acc -= L[i, k] * L[c, k]
             if c < i:
                 L[i, c] = acc / L[c, c]
-            elif acc > 0.0:
+            elif acc > floor:
                 L[i, i] = math.sqrt(acc)
             else:
-                raise np.linalg.LinAlgError("J J^T is not positive definite")
+                raise np.linalg.LinAlgError("J J^T is singular or nearly so")
     y = np.empty(6)
     for i in range(6):
         acc = b[i]

@@ -292,7 +292,7 @@ def plant_eigenvalues(
 
 
 def rk4_mode_error(lam: np.ndarray, sample_time: float, substeps: np.ndarray) -> np.ndarray:
-    """RK4's error per sample on each mode, over the mode's memory (``(len(substeps), len(lam))``).
+    """RK4's error in one sample on each mode (``(len(substeps), len(lam))``).
 
     For a mode ``exp(lam t)`` RK4 in ``N`` steps of ``h = T / N`` gives
     ``R(lam h)**N`` per sample, ``R(z) = 1 + z + z**2/2 + z**3/6 + z**4/24``,
