@@ -127,7 +127,7 @@ def time_admittance(label: str, sc) -> None:
     n = substeps_for(setup, sc.configuration, T, samples)
     n_old = omega_h_rule(setup, sc.configuration, T)
     numpy_law = replace(setup, law=replace(setup.law, compiled=False))
-    simulate_arm(sc, "admittance", duration=0.05)
+    run = simulate_arm(sc, "admittance", duration=SIMULATED)
 
     def old_way() -> None:
         simulate_arm(sc, "admittance", duration=SIMULATED / 4, substeps=n_old, setup=numpy_law)
@@ -140,7 +140,8 @@ def time_admittance(label: str, sc) -> None:
     per, per_old = mine / SIMULATED, old / SIMULATED
     print(
         f"{label}: {per:6.3f} CPU s per simulated s ({1 / per:5.1f}x real time, "
-        f"{n} RK4 steps per sample); omega h <= 0.1 ({n_old} steps) and the numpy law: "
+        f"{n} RK4 steps per sample, {run.contact_switches} contact switches, stable "
+        f"{run.stable}); omega h <= 0.1 ({n_old} steps) and the numpy law: "
         f"{per_old:6.3f} ({1 / per_old:5.2f}x real time); ratio {per_old / per:.1f}x"
     )
 
@@ -156,14 +157,16 @@ FRANKA_JOINT_GAINS = (
 
 def admittance_cases():
     """The Panda surface example on its position interface (7 joints, 1 kHz, Franka's joint
-    gains as the servo, a 2 kg / 0.05 kg m^2 virtual mass), and the UR5 example (500 Hz)."""
+    gains as the servo, a 10 kg / 0.25 kg m^2 virtual mass: it settles on the table after one
+    touch; with 2 kg it bounces, and each bounce costs a located switch), and the UR5 example
+    (500 Hz)."""
     sc = load_any(ROOT / "examples" / "arm_panda_surface.toml")
     servo = JointServo(np.array(FRANKA_JOINT_GAINS[0]), np.array(FRANKA_JOINT_GAINS[1]))
     panda = replace(
         sc,
         interface=Interface.POSITION,
         joint_servo=servo,
-        target=replace(sc.target, mass=(2.0,) * 3 + (0.05,) * 3),
+        target=replace(sc.target, mass=(10.0,) * 3 + (0.25,) * 3),
     )
     yield "Panda surface example, admittance on the joint position interface, 1 kHz", panda
     ur5 = load_any(ROOT / "examples" / "arm_ur5_hand_guiding.toml")

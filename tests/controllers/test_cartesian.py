@@ -268,7 +268,7 @@ def test_compiled_core_falls_back_at_a_singular_jacobian():
     state = law.initial_state(q, np.zeros(6), data)
     ref = setup.reference(0.01)
     with pytest.raises(np.linalg.LinAlgError):
-        _impedance_core(J, np.zeros(3), np.zeros(3), ref.pose.p, ref.twist, q, v, state,
+        _impedance_core(J, np.zeros(3), np.eye(3), ref.R_T, ref.pose.p, ref.twist, q, v, state,
                         np.zeros(6), np.zeros(7), *law._constants)  # fmt: skip
     cmd, nxt = law.step(state, q, v, np.zeros(6), ref, arm.data())
     cmd0, nxt0 = replace(law, compiled=False).step(state, q, v, np.zeros(6), ref, arm.data())
@@ -297,3 +297,46 @@ def test_compiled_admittance_core_falls_back_near_a_singularity():
     slow = replace(law, compiled=False)
     cmd0, nxt0 = slow.step(state, q, np.zeros(6), np.zeros(6), ref, arm.data())
     assert np.array_equal(cmd, cmd0) and np.array_equal(nxt, nxt0)
+
+
+def test_frame_placement_follows_the_data():
+    """The cached ``data.oMf[frame]`` is Pinocchio's reference into ``data``: after another
+    kinematics call it equals a fresh lookup; another data gets its own."""
+    from compliant.models.arm_contact import FramePlacement
+
+    sc = arm_scenario(reference=0.01)
+    arm = sc.arm
+    placement = FramePlacement(arm.frame_id)
+    d1, d2 = arm.data(), arm.data()
+    q = np.array(PANDA_READY)
+    pin.framesForwardKinematics(arm.model, d1, q)
+    first = placement(d1)
+    pin.framesForwardKinematics(arm.model, d1, q + 0.2)
+    assert np.array_equal(first.translation, d1.oMf[arm.frame_id].translation)
+    assert np.array_equal(placement(d1).rotation, d1.oMf[arm.frame_id].rotation)
+    pin.framesForwardKinematics(arm.model, d2, q)
+    assert np.array_equal(placement(d2).translation, d2.oMf[arm.frame_id].translation)
+    assert not np.allclose(placement(d2).translation, d1.oMf[arm.frame_id].translation)
+
+
+def test_compiled_impedance_core_falls_back_near_a_half_turn():
+    """An orientation error near a half turn (``pi - 1e-5`` about z): the core's ``log`` refuses
+    it and the step is the numpy path's (Pinocchio's ``log3``), bit for bit."""
+    from dataclasses import replace
+
+    from compliant.controllers.cartesian import CartesianReference
+    from compliant.models.arm_contact import Pose
+
+    sc = arm_scenario(reference=0.0)
+    setup = arm_setup(sc, Architecture.IMPEDANCE)
+    law, arm = setup.law, sc.arm
+    q = np.array(PANDA_READY)
+    turned = pin.exp3(np.array([0.0, 0.0, math.pi - 1e-5])) @ setup.base.R
+    ref = CartesianReference(Pose(setup.base.p, turned), np.zeros(6), np.zeros(6))
+    state = law.initial_state(q, np.zeros(6), arm.data())
+    cmd, nxt = law.step(state, q, np.zeros(7), np.zeros(6), ref, arm.data())
+    cmd0, nxt0 = replace(law, compiled=False).step(
+        state, q, np.zeros(7), np.zeros(6), ref, arm.data()
+    )
+    assert np.array_equal(cmd, cmd0) and np.array_equal(nxt, nxt0)
+    assert np.max(np.abs(cmd)) > 1.0  # the law does push back towards the turned reference

@@ -58,6 +58,7 @@ import pinocchio as pin
 from compliant.models.arm import ArmModel, AxesFrame
 from compliant.models.arm_contact import (
     ArmContact,
+    FramePlacement,
     Pose,
     as_jacobian,
     as_square,
@@ -177,6 +178,7 @@ class CartesianLaw(ABC):
     architecture: Architecture = Architecture.IMPEDANCE
     _qp: Any = field(init=False, repr=False, default=None)
     _limit: Any = field(init=False, repr=False, default=None)
+    _placement: Any = field(init=False, repr=False, default=None)
 
     def __post_init__(self) -> None:
         for name in ("stiffness", "damping"):
@@ -189,6 +191,7 @@ class CartesianLaw(ABC):
                 raise ParameterError(f"target.mass = {m.tolist()!r}: needs 6 values > 0")
         object.__setattr__(self, "_qp", q_pin_function(self.arm))
         object.__setattr__(self, "_limit", np.asarray(self.arm.effort_limit, float))
+        object.__setattr__(self, "_placement", FramePlacement(self.arm.frame_id))
 
     @property
     def n(self) -> int:
@@ -297,114 +300,6 @@ class CartesianLaw(ABC):
 
 
 @nb.njit(cache=True)
-def _jjt_solve(J: np.ndarray, b: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
-    """``(J J^T)^-1 b`` for a 6 x n ``J`` by Cholesky, written out for 6 x 6 (BLAS and LAPACK
-    calls on matrices this small cost more than the arithmetic); raises ``LinAlgError`` where a
-    pivot falls to ``1e-12`` of ``J J^T``'s largest diagonal entry or below (``J`` rank-deficient
-    or nearly so, ``cond(J) >~ 1e6``: the caller's numpy path takes over)."""
-    n = J.shape[1]
-    scale = 0.0
-    for i in range(6):
-        d = 0.0
-        for j in range(n):
-            d += J[i, j] * J[i, j]
-        scale = max(scale, d)
-    floor = 1e-12 * scale
-    L = np.zeros((6, 6))
-    for i in range(6):
-        for c in range(i + 1):
-            acc = 0.0
-            for j in range(n):
-                acc += J[i, j] * J[c, j]
-            for k in range(c):
-                acc -= L[i, k] * L[c, k]
-            if c < i:
-                L[i, c] = acc / L[c, c]
-            elif acc > floor:
-                L[i, i] = math.sqrt(acc)
-            else:
-                raise np.linalg.LinAlgError("J J^T is singular or nearly so")
-    y = np.empty(6)
-    for i in range(6):
-        acc = b[i]
-        for k in range(i):
-            acc -= L[i, k] * y[k]
-        y[i] = acc / L[i, i]
-    x = np.empty(6)
-    for i in range(5, -1, -1):
-        acc = y[i]
-        for k in range(i + 1, 6):
-            acc -= L[k, i] * x[k]
-        x[i] = acc / L[i, i]
-    return x
-
-
-@nb.njit(cache=True)
-def _impedance_core(
-    J: np.ndarray,
-    p: np.ndarray,
-    rot_err: np.ndarray,
-    ref_p: np.ndarray,
-    ref_twist: np.ndarray,
-    q: np.ndarray,
-    v: np.ndarray,
-    state: np.ndarray,
-    wrench: np.ndarray,
-    g: np.ndarray,
-    K: np.ndarray,
-    D: np.ndarray,
-    posture: np.ndarray,
-    limit: np.ndarray,
-    k_ns: float,
-    alpha: float,
-    T: float,
-    difference: bool,
-) -> np.ndarray:  # pragma: no cover - compiled
-    """One sample of the world-axes impedance law for ``n > 6`` (no force feedback, no Coriolis).
-
-    The same arithmetic as the numpy path of :meth:`CartesianImpedance.step`
-    (``_sense``, then ``clip(J^T (D (v_d - J v_hat) - K e) + (I - J^T (J J^T)^-1 J) w_ns + g)``),
-    compiled: the controller step dominates a multibody run. ``e = [p - p_d, rot_err]``
-    (``rot_err = log(R R_d^T)``, Pinocchio's, from the caller). ``(J J^T)`` is solved by
-    Cholesky (SPD for a full-rank ``J``; raises ``LinAlgError`` otherwise). Returns
-    ``[tau (n), next state (n + 6: q, f_hat)]`` in one array (one array to box, not two).
-    """
-    n = J.shape[1]
-    out = np.empty(2 * n + 6)
-    v_hat = np.empty(n)
-    for i in range(n):
-        v_hat[i] = (q[i] - state[i]) / T if difference else v[i]
-        out[n + i] = q[i]
-    for i in range(6):
-        w = wrench[i]
-        out[2 * n + i] = alpha * state[n + i] + (1.0 - alpha) * w if alpha > 0.0 else w
-    F = np.empty(6)
-    for i in range(6):
-        xdot = 0.0
-        for j in range(n):
-            xdot += J[i, j] * v_hat[j]
-        e = p[i] - ref_p[i] if i < 3 else rot_err[i - 3]
-        F[i] = D[i] * (ref_twist[i] - xdot) - K[i] * e
-    damp_ns = 2.0 * math.sqrt(k_ns)
-    w_ns = np.empty(n)
-    for j in range(n):
-        w_ns[j] = k_ns * (posture[j] - q[j]) - damp_ns * v_hat[j]
-    b = np.empty(6)
-    for i in range(6):
-        acc = 0.0
-        for j in range(n):
-            acc += J[i, j] * w_ns[j]
-        b[i] = acc
-    x = _jjt_solve(J, b)
-    for j in range(n):
-        acc = w_ns[j] + g[j]
-        for i in range(6):
-            acc += J[i, j] * (F[i] - x[i])
-        out[j] = min(max(acc, -limit[j]), limit[j])
-    return out
-
-
-@nb.njit(cache=True)
 def _so3_log(R: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
     """``log(R)`` as a rotation vector (3), as Pinocchio's ``log3`` away from a half turn;
     raises ``LinAlgError`` within ``sin(theta) < 1e-3`` of it (the caller's numpy path)."""
@@ -460,6 +355,127 @@ def _rot_times_transpose(A: np.ndarray, B: np.ndarray) -> np.ndarray:  # pragma:
     for i in range(3):
         for j in range(3):
             out[i, j] = A[i, 0] * B[j, 0] + A[i, 1] * B[j, 1] + A[i, 2] * B[j, 2]
+    return out
+
+
+@nb.njit(cache=True)
+def _rot_mul(A: np.ndarray, B: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
+    """``A B`` for 3 x 3 matrices."""
+    out = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            out[i, j] = A[i, 0] * B[0, j] + A[i, 1] * B[1, j] + A[i, 2] * B[2, j]
+    return out
+
+
+@nb.njit(cache=True)
+def _jjt_solve(J: np.ndarray, b: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
+    """``(J J^T)^-1 b`` for a 6 x n ``J`` by Cholesky, written out for 6 x 6 (BLAS and LAPACK
+    calls on matrices this small cost more than the arithmetic); raises ``LinAlgError`` where a
+    pivot falls to ``1e-12`` of ``J J^T``'s largest diagonal entry or below (``J`` rank-deficient
+    or nearly so, ``cond(J) >~ 1e6``: the caller's numpy path takes over)."""
+    n = J.shape[1]
+    scale = 0.0
+    for i in range(6):
+        d = 0.0
+        for j in range(n):
+            d += J[i, j] * J[i, j]
+        scale = max(scale, d)
+    floor = 1e-12 * scale
+    L = np.zeros((6, 6))
+    for i in range(6):
+        for c in range(i + 1):
+            acc = 0.0
+            for j in range(n):
+                acc += J[i, j] * J[c, j]
+            for k in range(c):
+                acc -= L[i, k] * L[c, k]
+            if c < i:
+                L[i, c] = acc / L[c, c]
+            elif acc > floor:
+                L[i, i] = math.sqrt(acc)
+            else:
+                raise np.linalg.LinAlgError("J J^T is singular or nearly so")
+    y = np.empty(6)
+    for i in range(6):
+        acc = b[i]
+        for k in range(i):
+            acc -= L[i, k] * y[k]
+        y[i] = acc / L[i, i]
+    x = np.empty(6)
+    for i in range(5, -1, -1):
+        acc = y[i]
+        for k in range(i + 1, 6):
+            acc -= L[k, i] * x[k]
+        x[i] = acc / L[i, i]
+    return x
+
+
+@nb.njit(cache=True)
+def _impedance_core(
+    J: np.ndarray,
+    p: np.ndarray,
+    R: np.ndarray,
+    R_d_T: np.ndarray,
+    ref_p: np.ndarray,
+    ref_twist: np.ndarray,
+    q: np.ndarray,
+    v: np.ndarray,
+    state: np.ndarray,
+    wrench: np.ndarray,
+    g: np.ndarray,
+    K: np.ndarray,
+    D: np.ndarray,
+    posture: np.ndarray,
+    limit: np.ndarray,
+    k_ns: float,
+    alpha: float,
+    T: float,
+    difference: bool,
+) -> np.ndarray:  # pragma: no cover - compiled
+    """One sample of the world-axes impedance law for ``n > 6`` (no force feedback, no Coriolis).
+
+    The same arithmetic as the numpy path of :meth:`CartesianImpedance.step`
+    (``_sense``, then ``clip(J^T (D (v_d - J v_hat) - K e) + (I - J^T (J J^T)^-1 J) w_ns + g)``),
+    compiled: the controller step dominates a multibody run. ``e = [p - p_d, log(R R_d^T)]``
+    (:func:`_so3_log`, Pinocchio's ``log3`` away from a half turn). ``(J J^T)`` is solved by
+    Cholesky (:func:`_jjt_solve`). Raises ``LinAlgError`` where the numpy path must take over
+    (``J`` rank-deficient or nearly so, an orientation error near a half turn). Returns
+    ``[tau (n), next state (n + 6: q, f_hat)]`` in one array (one array to box, not two).
+    """
+    n = J.shape[1]
+    rot_err = _so3_log(_rot_mul(R, R_d_T))
+    out = np.empty(2 * n + 6)
+    v_hat = np.empty(n)
+    for i in range(n):
+        v_hat[i] = (q[i] - state[i]) / T if difference else v[i]
+        out[n + i] = q[i]
+    for i in range(6):
+        w = wrench[i]
+        out[2 * n + i] = alpha * state[n + i] + (1.0 - alpha) * w if alpha > 0.0 else w
+    F = np.empty(6)
+    for i in range(6):
+        xdot = 0.0
+        for j in range(n):
+            xdot += J[i, j] * v_hat[j]
+        e = p[i] - ref_p[i] if i < 3 else rot_err[i - 3]
+        F[i] = D[i] * (ref_twist[i] - xdot) - K[i] * e
+    damp_ns = 2.0 * math.sqrt(k_ns)
+    w_ns = np.empty(n)
+    for j in range(n):
+        w_ns[j] = k_ns * (posture[j] - q[j]) - damp_ns * v_hat[j]
+    b = np.empty(6)
+    for i in range(6):
+        acc = 0.0
+        for j in range(n):
+            acc += J[i, j] * w_ns[j]
+        b[i] = acc
+    x = _jjt_solve(J, b)
+    for j in range(n):
+        acc = w_ns[j] + g[j]
+        for i in range(6):
+            acc += J[i, j] * (F[i] - x[i])
+        out[j] = min(max(acc, -limit[j]), limit[j])
     return out
 
 
@@ -672,12 +688,13 @@ class CartesianImpedance(CartesianLaw):
             model, fid = self.arm.model, self.arm.frame_id
             if J is None:
                 J = pin.computeFrameJacobian(model, data, q, fid, _LWA)
-            oMf = data.oMf[fid]
+            oMf = self._placement(data)
             try:
                 out = _impedance_core(
                     J,
                     oMf.translation,
-                    pin.log3(oMf.rotation.dot(ref.R_T)),
+                    oMf.rotation,
+                    ref.R_T,
                     ref.pose.p,
                     ref.twist,
                     q,
@@ -687,7 +704,7 @@ class CartesianImpedance(CartesianLaw):
                     pin.computeGeneralizedGravity(model, data, q),
                     *self._constants,
                 )
-            except np.linalg.LinAlgError:  # J J^T singular: the numpy path's pseudo-inverse
+            except np.linalg.LinAlgError:  # J J^T singular, a half turn: the numpy path
                 return self._step_numpy(state, q, v, wrench, ref, data, J)
             n = self._n
             return out[:n], out[n:]
@@ -846,7 +863,7 @@ class CartesianAdmittance(CartesianLaw):
             n = self.n
             model, fid = self.arm.model, self.arm.frame_id
             J_c = pin.computeFrameJacobian(model, data, state[n + 18 :], fid, _LWA)
-            oMf = data.oMf[fid]
+            oMf = self._placement(data)
             position = self.interface is Interface.POSITION
             g = self._no_gravity if position else pin.computeGeneralizedGravity(model, data, q)
             try:

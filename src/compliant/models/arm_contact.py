@@ -38,6 +38,28 @@ class Pose:
     R: np.ndarray
 
 
+class FramePlacement:
+    """``data.oMf[frame]`` for the last Pinocchio ``data`` asked for, looked up once per data.
+
+    Pinocchio's ``data.oMf[i]`` is a reference into ``data`` (it follows every later
+    kinematics call on it), and the lookup costs more than the arithmetic of a sample.
+    One entry, swapped as a whole (safe across threads).
+    """
+
+    __slots__ = ("frame", "_entry")
+
+    def __init__(self, frame: int) -> None:
+        self.frame = frame
+        self._entry: tuple[Any, Any] = (None, None)
+
+    def __call__(self, data: Any) -> Any:
+        entry = self._entry
+        if entry[0] is not data:
+            entry = (data, data.oMf[self.frame])
+            self._entry = entry
+        return entry[1]
+
+
 def pose_error(pose: Pose, ref: Pose) -> np.ndarray:
     """``e = [p - p_d, log(R R_d^T)]`` (6, world axes): the Franka example's pose error."""
     e = np.empty(6)
@@ -84,12 +106,14 @@ class ArmContact:
         object.__setattr__(self, "_qp", q_pin_function(self.arm))
         object.__setattr__(self, "_R0T", np.ascontiguousarray(np.asarray(self.origin_R).T))
         object.__setattr__(self, "_c0", float(self._n3 @ self.origin_p))
+        object.__setattr__(self, "_placement", FramePlacement(self.arm.frame_id))
 
     rotational: bool = field(init=False, default=False)
     _n3: Any = field(init=False, repr=False, default=None)
     _qp: Any = field(init=False, repr=False, default=None)
     _R0T: Any = field(init=False, repr=False, default=None)
     _c0: float = field(init=False, repr=False, default=0.0)
+    _placement: Any = field(init=False, repr=False, default=None)
 
     def _along(self, oMf: Any) -> float:
         if self.rotational:
@@ -100,7 +124,7 @@ class ArmContact:
     def coordinate(self, q: np.ndarray, data: Any) -> float:
         """``x = n . e(q)``: the tool along the axis from ``configuration`` (m or rad)."""
         pin.framesForwardKinematics(self.arm.model, data, self._qp(q))
-        return self._along(data.oMf[self.arm.frame_id])
+        return self._along(self._placement(data))
 
     def kinematics(
         self, q: np.ndarray, v: np.ndarray, data: Any
@@ -110,9 +134,10 @@ class ArmContact:
         J = pin.computeFrameJacobian(self.arm.model, data, self._qp(q), fid, _LWA)
         if J.ndim == 1:  # Pinocchio's one-joint Jacobian is (6,)
             J = J.reshape(6, 1)
+        oMf = self._placement(data)
         if self.rotational:
-            return self._along(data.oMf[fid]), float(self.direction.dot(J).dot(v)), J
-        x, xdot = _translation_state(J, data.oMf[fid].translation, v, self.direction, self._c0)
+            return self._along(oMf), float(self.direction.dot(J).dot(v)), J
+        x, xdot = _translation_state(J, oMf.translation, v, self.direction, self._c0)
         return x, xdot, J
 
     def state(self, q: np.ndarray, v: np.ndarray, data: Any) -> tuple[float, float]:
