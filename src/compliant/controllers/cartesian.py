@@ -86,9 +86,13 @@ class CartesianReference:
     acceleration: np.ndarray
     #: ``R_d^T`` (contiguous), for the orientation error ``log(R R_d^T)`` at every sample.
     R_T: np.ndarray = field(init=False, repr=False)
+    #: ``[p (3), R (9, row-major), twist (6), acceleration (6)]`` in one array (compiled cores).
+    packed: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "R_T", np.ascontiguousarray(np.asarray(self.pose.R).T))
+        parts = (self.pose.p, self.pose.R, self.twist, self.acceleration)
+        object.__setattr__(self, "packed", np.concatenate([np.ravel(x) for x in parts]))
 
 
 def _blockrot(R: np.ndarray) -> np.ndarray:
@@ -482,30 +486,14 @@ def _impedance_core(
 @nb.njit(cache=True)
 def _admittance_core(
     J_c: np.ndarray,
-    p_c: np.ndarray,
-    R_c: np.ndarray,
-    ref_p: np.ndarray,
-    ref_R: np.ndarray,
-    ref_twist: np.ndarray,
-    ref_acc: np.ndarray,
+    H_c: np.ndarray,
+    ref: np.ndarray,
     q: np.ndarray,
     v: np.ndarray,
     state: np.ndarray,
     wrench: np.ndarray,
     g: np.ndarray,
-    base_p: np.ndarray,
-    base_R: np.ndarray,
-    Ra0: np.ndarray,
-    Phi: np.ndarray,
-    Gam: np.ndarray,
-    vlim: np.ndarray,
-    Kp: np.ndarray,
-    Kd: np.ndarray,
-    limit: np.ndarray,
-    alpha: float,
-    T: float,
-    difference: bool,
-    position: bool,
+    C: np.ndarray,
 ) -> np.ndarray:  # pragma: no cover - compiled
     """One sample of :meth:`CartesianAdmittance.step` for ``n >= 6``, compiled.
 
@@ -513,11 +501,33 @@ def _admittance_core(
     maps ``z' = Phi z + Gamma r``; one Newton step of inverse kinematics from
     ``q_c`` to the virtual pose with ``J^+ = J^T (J J^T)^-1``; ``qdot_c =
     clip(J^+ R_a0 v_c')``; on torque hardware the servo in software plus ``g``).
-    ``J_c, p_c, R_c``: the tool Jacobian and pose at ``q_c`` (Pinocchio, from the
-    caller). Returns ``[command (2n position, n torque), next state]`` in one
-    array. Raises ``LinAlgError`` where the numpy path must take over (``J_c``
-    rank-deficient, a rotation near a half turn).
+    ``J_c, H_c``: the tool Jacobian and pose (4 x 4) at ``q_c`` (Pinocchio, from
+    the caller); ``ref``: :attr:`CartesianReference.packed`; ``C``: the law's
+    constants, :func:`_admittance_constants` (few arguments: each costs the
+    call more than its arithmetic). Returns ``[command (2n position, n torque),
+    next state]`` in one array. Raises ``LinAlgError`` where the numpy path must
+    take over (``J_c`` rank-deficient or nearly so, a rotation near a half turn).
     """
+    n = q.shape[0]
+    p_c = H_c[:3, 3]
+    R_c = H_c[:3, :3]
+    ref_p = ref[0:3]
+    ref_R = ref[3:12].reshape(3, 3)
+    ref_twist = ref[12:18]
+    ref_acc = ref[18:24]
+    base_p = C[0:3]
+    base_R = C[3:12].reshape(3, 3)
+    Ra0 = C[12:48].reshape(6, 6)
+    Phi = C[48:72].reshape(6, 2, 2)
+    Gam = C[72:144].reshape(6, 2, 6)
+    vlim = C[144 : 144 + n]
+    Kp = C[144 + n : 144 + 2 * n]
+    Kd = C[144 + 2 * n : 144 + 3 * n]
+    limit = C[144 + 3 * n : 144 + 4 * n]
+    alpha = C[144 + 4 * n]
+    T = C[145 + 4 * n]
+    difference = C[146 + 4 * n] != 0.0
+    position = C[147 + 4 * n] != 0.0
     n = q.shape[0]
     nc = 2 * n if position else n
     out = np.empty(nc + state.shape[0])
@@ -777,7 +787,7 @@ class CartesianAdmittance(CartesianLaw):
     _Phi: Any = field(init=False, repr=False, default=None)
     _Gam: Any = field(init=False, repr=False, default=None)
     _core: bool = field(init=False, repr=False, default=False)
-    _constants: tuple[Any, ...] = field(init=False, repr=False, default=())
+    _constants: Any = field(init=False, repr=False, default=None)
     _no_gravity: Any = field(init=False, repr=False, default=None)
     _Ra0: Any = field(init=False, repr=False, default=None)
 
@@ -802,24 +812,7 @@ class CartesianAdmittance(CartesianLaw):
         object.__setattr__(self, "_Gam", Gam)
         core = self.compiled and self.arm.n >= 6 and int(self.arm.model.nq) == self.arm.n
         object.__setattr__(self, "_core", core)
-        c = np.ascontiguousarray
-        # The core's constant arguments after g, in its order.
-        constants = (
-            c(self.base.p, float),
-            c(self.base.R, float),
-            c(self._axes0(), float),
-            c(Phi, float),
-            c(Gam, float),
-            c(self.arm.velocity_limit, float),
-            c(self.servo.stiffness, float),
-            c(self.servo.damping, float),
-            c(self._limit, float),
-            float(self.filter_alpha),
-            float(self.sample_time),
-            self.velocity_estimate is VelocityEstimate.DIFFERENCE,
-            self.interface is Interface.POSITION,
-        )
-        object.__setattr__(self, "_constants", constants)
+        object.__setattr__(self, "_constants", _admittance_constants(self, Phi, Gam))
         object.__setattr__(self, "_no_gravity", np.zeros(self.n))
 
     @property
@@ -868,19 +861,7 @@ class CartesianAdmittance(CartesianLaw):
             g = self._no_gravity if position else pin.computeGeneralizedGravity(model, data, q)
             try:
                 out = _admittance_core(
-                    J_c,
-                    oMf.translation,
-                    oMf.rotation,
-                    ref.pose.p,
-                    ref.pose.R,
-                    ref.twist,
-                    ref.acceleration,
-                    q,
-                    v,
-                    state,
-                    wrench,
-                    g,
-                    *self._constants,
+                    J_c, oMf.homogeneous, ref.packed, q, v, state, wrench, g, self._constants
                 )
             except np.linalg.LinAlgError:  # J J^T singular, a half turn: the numpy path
                 return self._step_numpy(state, q, v, wrench, ref, data, J)
@@ -934,6 +915,32 @@ class CartesianAdmittance(CartesianLaw):
         tau = self.servo.stiffness * (q_c1 - q) + self.servo.damping * (qd_c - v_hat)
         tau = tau + pin.computeGeneralizedGravity(self.arm.model, data, self._qp(q))
         return self._limit_torque(tau), nxt
+
+
+def _admittance_constants(law: CartesianAdmittance, Phi: np.ndarray, Gam: np.ndarray) -> np.ndarray:
+    """The compiled admittance core's constants in one array, in its order: base ``p`` (3) and
+    ``R`` (9), ``R_a0`` (36), ``Phi`` (24), ``Gamma`` (72), then per joint the velocity limit,
+    ``Kp``, ``Kv``, the effort limit, then ``alpha``, ``T_s`` and the flags (difference
+    velocity, position hardware) as 0/1."""
+    assert law.base is not None and law.servo is not None
+    parts = [
+        law.base.p,
+        law.base.R,
+        law._axes0(),
+        Phi,
+        Gam,
+        law.arm.velocity_limit,
+        law.servo.stiffness,
+        law.servo.damping,
+        law._limit,
+        [
+            law.filter_alpha,
+            law.sample_time,
+            float(law.velocity_estimate is VelocityEstimate.DIFFERENCE),
+            float(law.interface is Interface.POSITION),
+        ],
+    ]
+    return np.concatenate([np.asarray(x, float).ravel() for x in parts])
 
 
 def _virtual_maps(law: CartesianLaw) -> tuple[np.ndarray, np.ndarray]:

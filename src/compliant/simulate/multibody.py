@@ -529,7 +529,7 @@ def _simulate_arm(
     TAU: list[np.ndarray] = []
     JT: list[np.ndarray] = []
     servo = law.servo
-    servo_ratio = None if servo is None else servo.damping / servo.stiffness
+    servo_ratio = np.zeros(nq) if servo is None else servo.damping / servo.stiffness
     x_e, k_e, d_e = contact.position, contact.stiffness, contact.damping
     ctrl = d.ctrl
     joints = d.ctrl[_block(mj.joint_actuators)] if _is_block(mj.joint_actuators) else None
@@ -553,10 +553,13 @@ def _simulate_arm(
     virtual = arch is Architecture.ADMITTANCE
     noise = fs.noise_std
     zeros12 = np.zeros(12)
+    zeros6 = np.zeros(6)
     x, xdot, J = contact.kinematics(q, v, pdata)
     for k in range(steps):
         f = contact.force(x, xdot)
-        meas = f * n_dir + bias if biased else f * n_dir
+        meas = f * n_dir if f != 0.0 else zeros6  # the laws read, never write, the wrench
+        if biased:
+            meas = meas + bias
         if noise > 0.0:
             meas = meas + noise * rng.standard_normal() * n_dir
         cmd, state = law.step(state, q, v, meas, refs[ref_index[k]], pdata, J)
@@ -578,14 +581,12 @@ def _simulate_arm(
         # The applied command: torque hardware's joint torques, position hardware's (q_c, qdot_c)
         # (its servo's torque follows from the recorded q, qdot after the run).
         TAU.append(applied)
-        if torque:
-            joint_command = applied
-        else:
-            joint_command = applied[:nq] + servo_ratio * applied[nq:]
-        if joints is not None:
-            joints[:] = joint_command
-        else:
-            ctrl[acts] = joint_command
+        if joints is None:
+            ctrl[acts] = applied if torque else applied[:nq] + servo_ratio * applied[nq:]
+        elif torque:
+            joints[:] = applied
+        else:  # MuJoCo's servo reference q_c + (Kv / Kp) qdot_c, written in place
+            _servo_reference(applied, servo_ratio, joints)
         if k == last:
             break
         if not light:
@@ -655,6 +656,17 @@ def _simulate_arm(
 def _diverged(x: float, x_start: float, limit: float, v: np.ndarray) -> bool:
     """Whether the run has left its divergence limits (or stopped being finite)."""
     return not (abs(x - x_start) <= limit and _bounded(v, 1e4))
+
+
+@nb.njit(cache=True)
+def _servo_reference(
+    applied: np.ndarray, ratio: np.ndarray, out: np.ndarray
+) -> None:  # pragma: no cover - compiled
+    """``out = q_c + ratio qdot_c`` from ``applied = [q_c, qdot_c]``: the position actuators'
+    control (``Kp (ctrl - q) - Kv v`` is the servo ``Kp (q_c - q) + Kv (qdot_c - v)``)."""
+    n = out.shape[0]
+    for i in range(n):
+        out[i] = applied[i] + ratio[i] * applied[n + i]
 
 
 @nb.njit(cache=True)
