@@ -140,8 +140,8 @@ def time_admittance(label: str, sc) -> None:
     per, per_old = mine / SIMULATED, old / SIMULATED
     print(
         f"{label}: {per:6.3f} CPU s per simulated s ({1 / per:5.1f}x real time, "
-        f"{n} RK4 steps per sample, {run.contact_switches} contact switches, stable "
-        f"{run.stable}); omega h <= 0.1 ({n_old} steps) and the numpy law: "
+        f"{n} RK4 steps per sample, {run.contact_switches} contact switch(es)); "
+        f"omega h <= 0.1 ({n_old} steps) and the numpy law: "
         f"{per_old:6.3f} ({1 / per_old:5.2f}x real time); ratio {per_old / per:.1f}x"
     )
 

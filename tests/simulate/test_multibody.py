@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import math
+from pathlib import Path
+
 import mujoco
 import numpy as np
 import pytest
@@ -89,6 +92,57 @@ def test_one_joint_arm_equals_the_1dof_simulator(slider, arch, extra):
     assert np.max(np.abs(arm.x - ref.x)) < 1e-6
     assert abs(arm.final_force - ref.final_force) < 1e-3 * abs(ref.final_force)
     assert np.array_equal(arm.contact, ref.contact)
+
+
+def test_exact_filter_lag_loses_rk4_order(slider, monkeypatch):
+    """Why the torque loop is MuJoCo's plain filter: its exact-filter variant, under RK4, puts
+    the slider 1e-5 m or more off the 1-DOF loop (which samples the lag exactly); the plain
+    filter stays within 1e-6 m (the test above)."""
+    from compliant.simulate import multibody
+
+    monkeypatch.setattr(multibody, "TORQUE_LAG_DYNAMICS", mujoco.mjtDyn.mjDYN_FILTEREXACT)
+    sc = _one_joint_scenario(slider, Architecture.IMPEDANCE, torque_loop=TorqueLoop(150.0))
+    one = axis_scenario(sc, reduce_scenario(sc), 0, 0)
+    ref = simulate(one, Architecture.IMPEDANCE)
+    arm = simulate_arm(sc, Architecture.IMPEDANCE)
+    assert np.max(np.abs(arm.x - ref.x)) > 1e-5
+
+
+def test_rk4_steps_for_the_panda_on_its_position_interface():
+    """The benchmark's Panda on its joint position interface (Franka's joint gains as the servo,
+    docs/arms.md): the fastest plant mode is the wrist servo's, ``lambda T = -2.31``; 3 RK4
+    steps leave ``1.4e-3`` of it over the run, 4 are chosen."""
+    from dataclasses import replace
+
+    from compliant.io.scenario import load_any
+    from compliant.models.reduction import JointServo
+    from compliant.simulate.multibody import (
+        RK4_TOL,
+        plant_eigenvalues,
+        rk4_mode_error,
+        substeps_for,
+    )
+
+    sc = load_any(Path(__file__).resolve().parents[2] / "examples" / "arm_panda_surface.toml")
+    servo = JointServo(
+        np.array([600.0, 600.0, 600.0, 600.0, 250.0, 150.0, 50.0]),
+        np.array([50.0, 50.0, 50.0, 50.0, 30.0, 25.0, 15.0]),
+    )
+    sc = replace(
+        sc,
+        interface=Interface.POSITION,
+        joint_servo=servo,
+        target=replace(sc.target, mass=(10.0,) * 3 + (0.25,) * 3),
+    )
+    setup = arm_setup(sc, Architecture.ADMITTANCE)
+    lam = plant_eigenvalues(setup, sc.configuration)
+    fastest = lam[np.argmin(lam.real)]
+    assert fastest.imag == 0.0 and fastest.real * 1e-3 == pytest.approx(-2.31, abs=0.01)
+    err = rk4_mode_error(np.array([fastest]), 1e-3, np.array([3, 4]))[:, 0]
+    memory = 1.0 - math.exp(fastest.real * 1e-3)
+    assert err[0] / memory == pytest.approx(1.4e-3, rel=0.05) and err[0] / memory > RK4_TOL
+    assert err[1] / memory < RK4_TOL
+    assert substeps_for(setup, sc.configuration, 1e-3, samples=2001) == 4
 
 
 def test_steady_force_is_the_series_spring_closed_form():

@@ -61,6 +61,9 @@ DYNAMICS_RTOL = 1e-9
 RK4_TOL = 1e-3
 #: The most RK4 steps per sample a run may take.
 MAX_SUBSTEPS = 65536
+#: The torque loop's first-order lag as a MuJoCo actuator: ``mjDYN_FILTER``, integrated by
+#: RK4 with the arm (``mjDYN_FILTEREXACT`` is first-order accurate under RK4).
+TORQUE_LAG_DYNAMICS = mujoco.mjtDyn.mjDYN_FILTER
 #: A switch of the contact inside a sample is located to ``T_s / 2**LOCATE_BITS``.
 LOCATE_BITS = 20
 
@@ -188,7 +191,7 @@ def build_mujoco(
             a.gaintype = mujoco.mjtGain.mjGAIN_FIXED
             a.gainprm[0] = 1.0
             if torque_bandwidth_hz > 0.0:
-                a.dyntype = mujoco.mjtDyn.mjDYN_FILTER
+                a.dyntype = TORQUE_LAG_DYNAMICS
                 a.dynprm[0] = 1.0 / (2.0 * math.pi * torque_bandwidth_hz)
         else:
             assert law.servo is not None
