@@ -183,6 +183,7 @@ class CartesianLaw(ABC):
     _qp: Any = field(init=False, repr=False, default=None)
     _limit: Any = field(init=False, repr=False, default=None)
     _placement: Any = field(init=False, repr=False, default=None)
+    _core: bool = field(init=False, repr=False, default=False)
 
     def __post_init__(self) -> None:
         for name in ("stiffness", "damping"):
@@ -272,7 +273,6 @@ class CartesianLaw(ABC):
         """``R_a``: world from the axes ``K, D`` are diagonal in (6 x 6 block rotation)."""
         return np.eye(6) if self.axes_frame is AxesFrame.WORLD else _blockrot(pose.R)
 
-    @abstractmethod
     def step(
         self,
         state: np.ndarray,
@@ -288,8 +288,42 @@ class CartesianLaw(ABC):
         ``J``: the world-axes tool Jacobian at ``q`` (6 x n) where the caller has
         just computed it on ``data`` (``computeFrameJacobian``, so that
         ``data.oMf`` holds the tool pose at ``q``); the law computes both itself
-        when it is None.
+        when it is None. The law's compiled core where it applies (``_core``),
+        else, or where the core refuses (``J J^T`` singular or nearly so, a
+        rotation near a half turn), its numpy path: the same arithmetic.
         """
+        if self._core:
+            try:
+                return self._step_compiled(state, q, v, wrench, ref, data, J)
+            except np.linalg.LinAlgError:
+                pass
+        return self._step_numpy(state, q, v, wrench, ref, data, J)
+
+    def _step_compiled(
+        self,
+        state: np.ndarray,
+        q: np.ndarray,
+        v: np.ndarray,
+        wrench: np.ndarray,
+        ref: CartesianReference,
+        data: Any,
+        J: np.ndarray | None,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`step` through the compiled core (raises ``LinAlgError`` where it refuses)."""
+        raise NotImplementedError
+
+    @abstractmethod
+    def _step_numpy(
+        self,
+        state: np.ndarray,
+        q: np.ndarray,
+        v: np.ndarray,
+        wrench: np.ndarray,
+        ref: CartesianReference,
+        data: Any,
+        J: np.ndarray | None,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`step` in numpy: every case (the compiled core's too)."""
 
     def along(self, state: np.ndarray, ref_offset: np.ndarray) -> np.ndarray:
         """``(x_c, v_c)`` as world-axes 6-vectors (12); impedance: the reference ``ref_offset``.
@@ -647,7 +681,6 @@ class CartesianImpedance(CartesianLaw):
     #: Run the compiled core (:func:`_impedance_core`) where it applies: world axes,
     #: ``n > 6``, no force feedback or Coriolis term. False: numpy throughout.
     compiled: bool = True
-    _core: bool = field(init=False, repr=False, default=False)
     _n: int = field(init=False, repr=False, default=0)
     _constants: tuple[Any, ...] = field(init=False, repr=False, default=())
 
@@ -684,7 +717,7 @@ class CartesianImpedance(CartesianLaw):
                 "control.force_feedback = true needs target.mass (the inertia to shape to)"
             )
 
-    def step(
+    def _step_compiled(
         self,
         state: np.ndarray,
         q: np.ndarray,
@@ -692,33 +725,28 @@ class CartesianImpedance(CartesianLaw):
         wrench: np.ndarray,
         ref: CartesianReference,
         data: Any,
-        J: np.ndarray | None = None,
+        J: np.ndarray | None,
     ) -> tuple[np.ndarray, np.ndarray]:
-        if self._core:
-            model, fid = self.arm.model, self.arm.frame_id
-            if J is None:
-                J = pin.computeFrameJacobian(model, data, q, fid, _LWA)
-            oMf = self._placement(data)
-            try:
-                out = _impedance_core(
-                    J,
-                    oMf.translation,
-                    oMf.rotation,
-                    ref.R_T,
-                    ref.pose.p,
-                    ref.twist,
-                    q,
-                    v,
-                    state,
-                    wrench,
-                    pin.computeGeneralizedGravity(model, data, q),
-                    *self._constants,
-                )
-            except np.linalg.LinAlgError:  # J J^T singular, a half turn: the numpy path
-                return self._step_numpy(state, q, v, wrench, ref, data, J)
-            n = self._n
-            return out[:n], out[n:]
-        return self._step_numpy(state, q, v, wrench, ref, data, J)
+        model, fid = self.arm.model, self.arm.frame_id
+        if J is None:
+            J = pin.computeFrameJacobian(model, data, q, fid, _LWA)
+        oMf = self._placement(data)
+        out = _impedance_core(
+            J,
+            oMf.translation,
+            oMf.rotation,
+            ref.R_T,
+            ref.pose.p,
+            ref.twist,
+            q,
+            v,
+            state,
+            wrench,
+            pin.computeGeneralizedGravity(model, data, q),
+            *self._constants,
+        )
+        n = self._n
+        return out[:n], out[n:]
 
     def _step_numpy(
         self,
@@ -786,7 +814,6 @@ class CartesianAdmittance(CartesianLaw):
     compiled: bool = True
     _Phi: Any = field(init=False, repr=False, default=None)
     _Gam: Any = field(init=False, repr=False, default=None)
-    _core: bool = field(init=False, repr=False, default=False)
     _constants: Any = field(init=False, repr=False, default=None)
     _no_gravity: Any = field(init=False, repr=False, default=None)
     _Ra0: Any = field(init=False, repr=False, default=None)
@@ -842,7 +869,7 @@ class CartesianAdmittance(CartesianLaw):
         virtual = S.reshape(*S.shape[:-1], 2, 6) @ self._axes0().T
         return virtual.reshape(S.shape)
 
-    def step(
+    def _step_compiled(
         self,
         state: np.ndarray,
         q: np.ndarray,
@@ -850,24 +877,19 @@ class CartesianAdmittance(CartesianLaw):
         wrench: np.ndarray,
         ref: CartesianReference,
         data: Any,
-        J: np.ndarray | None = None,
+        J: np.ndarray | None,
     ) -> tuple[np.ndarray, np.ndarray]:
-        if self._core:
-            n = self.n
-            model, fid = self.arm.model, self.arm.frame_id
-            J_c = pin.computeFrameJacobian(model, data, state[n + 18 :], fid, _LWA)
-            oMf = self._placement(data)
-            position = self.interface is Interface.POSITION
-            g = self._no_gravity if position else pin.computeGeneralizedGravity(model, data, q)
-            try:
-                out = _admittance_core(
-                    J_c, oMf.homogeneous, ref.packed, q, v, state, wrench, g, self._constants
-                )
-            except np.linalg.LinAlgError:  # J J^T singular, a half turn: the numpy path
-                return self._step_numpy(state, q, v, wrench, ref, data, J)
-            nc = 2 * n if position else n
-            return out[:nc], out[nc:]
-        return self._step_numpy(state, q, v, wrench, ref, data, J)
+        n = self.n
+        model, fid = self.arm.model, self.arm.frame_id
+        J_c = pin.computeFrameJacobian(model, data, state[n + 18 :], fid, _LWA)
+        oMf = self._placement(data)
+        position = self.interface is Interface.POSITION
+        g = self._no_gravity if position else pin.computeGeneralizedGravity(model, data, q)
+        out = _admittance_core(
+            J_c, oMf.homogeneous, ref.packed, q, v, state, wrench, g, self._constants
+        )
+        nc = 2 * n if position else n
+        return out[:nc], out[nc:]
 
     def _step_numpy(
         self,
