@@ -62,3 +62,24 @@ def test_arm_position_interface_example_runs():
     sc = load_any(EXAMPLES / "arm_ur5_hand_guiding.toml")
     expected = substeps_for(arm_setup(sc, "admittance"), sc.configuration, 0.002, samples=2501)
     assert data["admittance"]["substeps"] == expected
+
+
+def test_arm_run_too_stiff_to_integrate_is_refused_before_work(tmp_path):
+    """A 1e12 N/m table for 5 s: MuJoCo's RK4 would need ~2e4 steps per sample, ~1e8 in the run
+    (half an hour): refused in one line naming the field, the count and the limit, before any
+    file is written."""
+    path = edited(
+        tmp_path,
+        "arm_panda_surface.toml",
+        {"environment.stiffness": 1e12, "environment.stiffness_range": [1e11, 1e12]},
+    )
+    out_dir = tmp_path / "out"
+    code, out, err = run(
+        "simulate", str(path), "--architecture", "impedance", "--out", str(out_dir)
+    )
+    assert code == 2 and out == ""
+    line = err.strip().splitlines()
+    assert len(line) == 1
+    assert "environment.stiffness = 1e+12 N/m" in line[0] and "limit is 1e+07" in line[0]
+    assert "at most" in line[0] and "s of simulation" in line[0]
+    assert not out_dir.exists() or not any(out_dir.iterdir())

@@ -263,3 +263,28 @@ def test_position_arm_holds_its_pose_against_gravity():
     r = simulate_arm(sc, Architecture.ADMITTANCE)
     assert r.diverged_at is None and not np.any(r.contact)
     assert np.max(np.abs(r.q - np.array(UR5_POSE))) < 1e-9
+
+
+def test_progress_is_reported_and_cost_bound_names_the_servo():
+    """A run reports ``(done, total)`` samples as it goes; a servo too stiff to integrate in the
+    run's budget is named as the cause (not the contact)."""
+    from dataclasses import replace
+
+    from compliant.models.cost import CostError
+    from compliant.models.reduction import JointServo
+    from compliant.simulate import multibody
+
+    sc = arm_scenario(duration=0.6, reference=0.01)
+    seen = []
+    simulate_arm(sc, Architecture.IMPEDANCE, progress=lambda k, n: seen.append((k, n)))
+    assert seen[0] == (0, 601) and seen[-1][0] == 512 and all(n == 601 for _, n in seen)
+    stiff = arm_scenario(
+        mass=(2.0,) * 3 + (0.05,) * 3,
+        interface=Interface.POSITION,
+        servo=(1000.0, 10.0),
+        duration=60.0,
+    )  # a 1e10 N m/rad servo: ~470 steps per sample, 2.8e7 in the minute
+    stiff = replace(stiff, joint_servo=JointServo(np.full(7, 1e10), np.full(7, 1e4)))
+    with pytest.raises(CostError, match=r"arm\.joint_servo .* limit is 1e\+07"):
+        simulate_arm(stiff, Architecture.ADMITTANCE)
+    assert multibody.MAX_RUN_STEPS == 10_000_000

@@ -117,7 +117,16 @@ def _simulate_arm(sc: Any, architecture: str, out_dir: Path | None, as_json: boo
         files = outputs.folder(
             out_dir, "--out", (*(f"{a.value}.csv" for a in archs), "simulation.png")
         )
-    results = [simulate_arm(sc, a) for a in archs]
+    with _arm_progress() as bar:
+        results = []
+        for a in archs:
+            task = bar.add_task(f"{a.value} in MuJoCo", total=None)
+            results.append(
+                simulate_arm(
+                    sc, a, progress=lambda k, n, t=task: bar.update(t, completed=k, total=n)
+                )
+            )
+            bar.update(task, completed=1, total=1)
     if outputs:
         with outputs.writing() as tmp:
             for r in results:
@@ -131,6 +140,20 @@ def _simulate_arm(sc: Any, architecture: str, out_dir: Path | None, as_json: boo
         f"{1.0 / sc.control.sample_time:g} Hz, {sc.arm.name}, along {sc.contact.name})"
     )
     _print_results(out, title, "stable (every joint)", results, out_dir)
+
+
+def _arm_progress() -> Any:
+    """A bar per architecture's multibody run, on a terminal only (piped stderr keeps its lines)."""
+    from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+    return Progress(
+        TextColumn("{task.description}"),
+        BarColumn(),
+        TimeRemainingColumn(),
+        console=err,
+        transient=True,
+        disable=not err.is_terminal,
+    )
 
 
 def _print_results(

@@ -51,6 +51,7 @@ from compliant._threads import single_threaded_blas
 from compliant.controllers.cartesian import ArmSetup, arm_setup, position_servo_torque
 from compliant.models.arm import ArmModel
 from compliant.models.arm_contact import as_jacobian, as_square, move_along, q_pin_function
+from compliant.models.cost import CostError
 from compliant.models.parameters import Architecture, Interface, ParameterError, Scenario
 from compliant.simulate.results import SETTLING_BAND, _not_decaying, run_summary
 
@@ -61,6 +62,11 @@ DYNAMICS_RTOL = 1e-9
 RK4_TOL = 1e-3
 #: The most RK4 steps per sample a run may take.
 MAX_SUBSTEPS = 65536
+#: The most RK4 steps one run may take (minutes of MuJoCo on one core, about 15 us a step on
+#: the 7-joint Panda); a run that needs more is refused before it starts.
+MAX_RUN_STEPS = 10_000_000
+#: A run reports its progress (``simulate_arm(progress=...)``) every this many samples.
+PROGRESS_EVERY = 256
 #: The torque loop's first-order lag as a MuJoCo actuator: ``mjDYN_FILTER``, integrated by
 #: RK4 with the arm (``mjDYN_FILTEREXACT`` is first-order accurate under RK4).
 TORQUE_LAG_DYNAMICS = mujoco.mjtDyn.mjDYN_FILTER
@@ -446,6 +452,7 @@ def simulate_arm(
     duration: float | None = None,
     substeps: int | None = None,
     setup: ArmSetup | None = None,
+    progress: Any = None,
 ) -> ArmSimulationResult:
     """Simulate arm scenario ``sc`` (an ``ArmScenario``) under ``arch`` in MuJoCo.
 
@@ -460,10 +467,17 @@ def simulate_arm(
         RK4 steps per sample; default :func:`substeps_for`.
     setup : ArmSetup, optional
         A prepared :func:`~compliant.controllers.cartesian.arm_setup` (reused in batches).
+    progress : callable, optional
+        Called as ``progress(done, total)`` (samples) every ``PROGRESS_EVERY`` samples.
+
+    Raises
+    ------
+    CostError
+        Before any work, where the run needs more than ``MAX_RUN_STEPS`` RK4 steps.
     """
     # BLAS threads spin after each call and steal the core the loop runs on (compliant._threads).
     with single_threaded_blas():
-        return _simulate_arm(sc, Architecture(arch), start, duration, substeps, setup)
+        return _simulate_arm(sc, Architecture(arch), start, duration, substeps, setup, progress)
 
 
 def _simulate_arm(
@@ -473,6 +487,7 @@ def _simulate_arm(
     duration: float | None,
     substeps: int | None,
     setup: ArmSetup | None,
+    progress: Any = None,
 ) -> ArmSimulationResult:
     from compliant.simulate.engine import reference_samples
 
@@ -496,6 +511,8 @@ def _simulate_arm(
     N = substeps_for(setup, q, T, steps, tb) if substeps is None else int(substeps)
     if N < 1:
         raise ParameterError(f"substeps = {N}: must be >= 1")
+    if N * (steps - 1) > MAX_RUN_STEPS:
+        raise CostError(_too_many_steps(sc, setup, q, T, steps, N, tb))
     mj = build_mujoco(setup, T, N, tb)
     check_dynamics(arm, mj, q)
     m = mj.model
@@ -592,6 +609,8 @@ def _simulate_arm(
             _servo_reference(applied, servo_ratio, joints)
         if k == last:
             break
+        if progress is not None and k % PROGRESS_EVERY == 0:
+            progress(k, steps)
         if not light:
             mujoco.mj_getState(m, d, saved, signature)
         ctrl[env_act] = 1.0 if touching else 0.0
@@ -654,6 +673,32 @@ def _simulate_arm(
     # u: the actuator force along n that the joint torques (less gravity) produce.
     rec[:, 4] = _along_pinv(n_dir, JTa, TAUa - G)
     return _result(sc, arch, arm, rec, Qa, QDa, TAUa, diverged, reason, switches, N)
+
+
+def _too_many_steps(
+    sc: Any, setup: ArmSetup, q: np.ndarray, T: float, steps: int, N: int, tb: float
+) -> str:
+    """Why a run needs more than ``MAX_RUN_STEPS`` RK4 steps: the field that sets its fastest
+    plant mode (the contact, the torque loop's lag or the joint servo), the count, the limit."""
+    from dataclasses import replace
+
+    soft = replace(setup, contact=replace(setup.contact, stiffness=0.0, damping=0.0))
+    run = N * (steps - 1)
+    if substeps_for(soft, q, T, steps, tb) * (steps - 1) <= MAX_RUN_STEPS:
+        env = sc.environment
+        unit = "N m/rad" if setup.contact.rotational else "N/m"
+        what = f"environment.stiffness = {env.stiffness:g} {unit} (damping {env.damping:g})"
+    elif tb > 0.0 and substeps_for(setup, q, T, steps, 0.0) * (steps - 1) <= MAX_RUN_STEPS:
+        what = f"torque_loop.bandwidth_hz = {tb:g}"
+    else:
+        what = "arm.joint_servo (its stiffness and damping on the lightest joints)"
+    longest = MAX_RUN_STEPS / N * T
+    return (
+        f"{what}: MuJoCo's RK4 needs {N} steps per sample at control.sample_time = {T:g} s, "
+        f"{run:.3g} over simulation.duration = {sc.simulation.duration:g} s; the limit is "
+        f"{MAX_RUN_STEPS:.0e} steps per run (at most {longest:.3g} s of simulation here, "
+        "or a softer contact, servo or lag)"
+    )
 
 
 def _diverged(x: float, x_start: float, limit: float, v: np.ndarray) -> bool:
