@@ -65,6 +65,8 @@ def _one_joint_scenario(path, arch, **kw):
         # force reaches zero before the surface (the contact stops pushing while d > 0).
         (Architecture.IMPEDANCE, dict(env=(1.0e6, 200.0, 0.01))),
         (Architecture.IMPEDANCE, dict(env=(1.0e5, 100.0, 0.01))),
+        # 1e8 N/m: some bounces last half a sample, starting and ending inside it.
+        (Architecture.IMPEDANCE, dict(env=(1.0e8, 200.0, 0.01))),
         (
             Architecture.ADMITTANCE,
             dict(mass=(4.0,) * 6, interface=Interface.POSITION, servo=(2.0e4, 300.0)),
@@ -79,8 +81,9 @@ def test_one_joint_arm_equals_the_1dof_simulator(slider, arch, extra):
     RK4 takes the steps :func:`substeps_for` chooses. The 1-DOF loop samples
     the plant and the torque loop's lag exactly (matrix exponential): a
     2 kHz lag (``-2 pi f_b T = -12.6``) needs several RK4 steps per sample. On
-    the bouncing tables both locate where the contact stops pushing, and the
-    ``contact`` columns are equal.
+    the bouncing tables both locate where the contact stops pushing, and
+    bounces that start and end inside one sample; the ``contact`` columns and
+    the switch counts are equal.
     """
     sc = _one_joint_scenario(slider, arch, **extra)
     one = axis_scenario(sc, reduce_scenario(sc), 0, 0)
@@ -90,7 +93,7 @@ def test_one_joint_arm_equals_the_1dof_simulator(slider, arch, extra):
     assert ref.contact_switches == arm.contact_switches >= 1
     assert len(arm.x) == len(ref.x)
     assert np.max(np.abs(arm.x - ref.x)) < 1e-6
-    assert abs(arm.final_force - ref.final_force) < 1e-3 * abs(ref.final_force)
+    assert abs(arm.final_force - ref.final_force) <= 1e-3 * abs(ref.final_force)
     assert np.array_equal(arm.contact, ref.contact)
 
 

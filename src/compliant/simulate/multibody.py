@@ -18,10 +18,13 @@ on a site transmission measured from a fixed reference site on the surface
 (``d > 0`` and ``K_e d + D_e d' > 0``: the 1-DOF kernel's contact mode, whose
 guard is ``min(d, K_e d + D_e d')``), so the clip never acts inside an RK4
 step; a sample in which the contact starts or stops pushing is re-integrated
-in two parts, the switch located by bisection to ``T_s / 2**20``, as the 1-DOF
-kernel does. (Gated on ``d > 0`` alone, the clip of a damper leaving the
-surface acts inside the steps, and RK4's error on a stiff contact is of
-first order in the step.)
+switch by switch, each located by bisection to ``T_s / 2**20``, and a sample
+that starts and ends off the surface while approaching then leaving it is
+searched for a touch inside (end tangents, as the 1-DOF kernel does). A brief
+lift-off inside a sample that starts and ends pushing is not searched for.
+(Gated on ``d > 0`` alone, the clip of a damper leaving the surface acts
+inside the steps, and RK4's error on a stiff contact is of first order in the
+step.)
 
 Commands are held over each sample (ZOH) and delayed by whole samples:
 torque hardware applies the law's joint torques through motors (a first-order
@@ -72,6 +75,10 @@ PROGRESS_EVERY = 256
 TORQUE_LAG_DYNAMICS = mujoco.mjtDyn.mjDYN_FILTER
 #: A switch of the contact inside a sample is located to ``T_s / 2**LOCATE_BITS``.
 LOCATE_BITS = 20
+#: A touch inside a sample that ends off the surface is searched down to ``T_s / 2**GRAZE_BITS``.
+GRAZE_BITS = 12
+#: Switches located in one sample at most (the rest of the sample keeps the last gate).
+MAX_SWITCHES_PER_SAMPLE = 64
 
 #: CSV columns along the contact axis (as the 1-DOF simulator's), then per joint.
 COLUMNS = ("t", "x", "v", "f_ext", "u", "x_c", "v_c", "contact")
@@ -623,22 +630,26 @@ def _simulate_arm(
             diverged = k + 1
             reason = _divergence(x, x_start, limit, q, v)
             break
-        if (x > x_e and k_e * (x - x_e) + d_e * xdot > 0.0) != touching:
+        if (x > x_e and k_e * (x - x_e) + d_e * xdot > 0.0) != touching or (
+            not touching and _may_touch(X[k] - x_e, XD[k], x - x_e, xdot, T)
+        ):
             if light:  # the sample's start: Q[k], QD[k] at t = k T
                 saved[0] = k * T
                 saved[1 : 1 + nq] = Q[k]
                 saved[1 + nq : 1 + 2 * nq] = QD[k]
-            _locate(
+            switches += _resolve(
                 m,
                 d,
                 (saved, signature),
-                lambda: contact.pushes(d.qpos[mj.qpos], d.qvel[mj.dof], pdata),
+                lambda: contact.state(d.qpos[mj.qpos], d.qvel[mj.dof], pdata),
+                lambda xx, vv: xx > x_e and k_e * (xx - x_e) + d_e * vv > 0.0,
                 touching,
+                (X[k], XD[k]),
+                x_e,
                 T,
                 N,
                 env_act,
             )
-            switches += 1
             q = qpos.copy()
             v = qvel.copy()
             x, xdot, J = contact.kinematics(q, v, pdata)
@@ -807,37 +818,99 @@ def _integrate(m: Any, d: Any, duration: float, substeps: int, full: float) -> N
     m.opt.timestep = h
 
 
-def _locate(
+def _may_touch(g0: float, v0: float, g1: float, v1: float, h: float) -> bool:
+    """Whether a tool off the surface at both ends of ``h`` may have touched it in between.
+
+    ``g = x - x_e < 0`` at both ends, approaching at the start (``v0 > 0``) and
+    leaving at the end (``v1 < 0``): the two end tangents meet above the arc
+    (concave near its peak, the 1-DOF kernel's ``_touches``); if they meet at or
+    past the surface, it may have been reached.
+    """
+    if not (g0 < 0.0 and g1 < 0.0 and v0 > 0.0 and v1 < 0.0):
+        return False
+    t = (g1 - g0 - v1 * h) / (v0 - v1)
+    return g0 + v0 * min(max(t, 0.0), h) >= 0.0
+
+
+def _resolve(
     m: Any,
     d: Any,
     saved: tuple[np.ndarray, int],
-    inside: Any,
-    touching: bool,
+    state_of: Any,
+    pushes: Any,
+    gate: bool,
+    start_state: tuple[float, float],
+    x_e: float,
     T: float,
     N: int,
     env_act: int,
-) -> None:
-    """Re-integrate a sample in which the contact switched, in two parts.
+) -> int:
+    """Re-integrate a sample in which the contact switched (or may have), switch by switch.
 
-    Bisection on the time of the switch (the state at the end of ``[0, tau]``
-    with the sample's starting gate), then the rest of the sample with the
-    gate flipped.
+    MuJoCo holds the end of the sample integrated from ``saved`` with ``gate``.
+    Where the gate at the end differs, the switch is located by bisection to
+    ``T / 2**LOCATE_BITS``, the sample re-integrated up to it, the gate flipped
+    and the rest integrated, as often as the end still differs; where a tool
+    off the surface at both ends of the rest may have touched it inside
+    (:func:`_may_touch`), the rest is halved down to ``T / 2**GRAZE_BITS``
+    until a half ends in contact. Returns the number of switches, with MuJoCo at
+    the end of the sample.
     """
-    lo, hi = 0.0, T
-    d.ctrl[env_act] = 1.0 if touching else 0.0
-    for _ in range(LOCATE_BITS):
-        mid = 0.5 * (lo + hi)
-        _restore(m, d, saved)
-        _integrate(m, d, mid, N, T)
-        if inside() == touching:
-            lo = mid
+    t0, start = 0.0, saved
+    x0, v0 = start_state
+    finest = T / 2**GRAZE_BITS
+    count = 0
+
+    def at(t: float, g: bool) -> tuple[float, float]:
+        _restore(m, d, start)
+        d.ctrl[env_act] = 1.0 if g else 0.0
+        _integrate(m, d, t - t0, N, T)
+        return state_of()
+
+    while count < MAX_SWITCHES_PER_SAMPLE:
+        x1, v1 = state_of()
+        if pushes(x1, v1) != gate:
+            lo, hi = t0, T
+        elif not gate and _may_touch(x0 - x_e, v0, x1 - x_e, v1, T - t0):
+            found = None
+            stack = [(t0, x0, v0, T, x1, v1)]
+            while stack and found is None:
+                a, xa, va, b, xb, vb = stack.pop()
+                mid = 0.5 * (a + b)
+                if b - a <= finest:
+                    continue
+                xm, vm = at(mid, gate)
+                if pushes(xm, vm) != gate:
+                    found = (a, mid)
+                    break
+                # The later half first onto the stack, so the earlier half is searched first.
+                if _may_touch(xm - x_e, vm, xb - x_e, vb, b - mid):
+                    stack.append((mid, xm, vm, b, xb, vb))
+                if _may_touch(xa - x_e, va, xm - x_e, vm, mid - a):
+                    stack.append((a, xa, va, mid, xm, vm))
+            if found is None:
+                at(T, gate)  # no touch: the rest as first integrated
+                break
+            lo, hi = found
         else:
-            hi = mid
-    _restore(m, d, saved)
-    _integrate(m, d, hi, N, T)
-    d.ctrl[env_act] = 0.0 if touching else 1.0
-    _integrate(m, d, T - hi, N, T)
+            break
+        for _ in range(LOCATE_BITS):
+            mid = 0.5 * (lo + hi)
+            if pushes(*at(mid, gate)) == gate:
+                lo = mid
+            else:
+                hi = mid
+        at(hi, gate)
+        gate = not gate
+        count += 1
+        snap = np.empty(mujoco.mj_stateSize(m, saved[1]))
+        mujoco.mj_getState(m, d, snap, saved[1])
+        start, t0 = (snap, saved[1]), hi
+        x0, v0 = state_of()
+        d.ctrl[env_act] = 1.0 if gate else 0.0
+        _integrate(m, d, T - t0, N, T)
     d.time = float(saved[0][0]) + T  # mjSTATE_TIME comes first in the state vector
+    return count
 
 
 def _result(
