@@ -291,3 +291,18 @@ def test_progress_is_reported_and_cost_bound_names_the_servo():
     with pytest.raises(CostError, match=r"arm\.joint_servo .* limit is 1e\+07"):
         simulate_arm(stiff, Architecture.ADMITTANCE)
     assert multibody.MAX_RUN_STEPS == 10_000_000
+
+
+def test_cost_bound_names_the_lag_or_the_run_length():
+    """Torque hardware has no servo to blame: a 1e6 Hz torque loop is named; an hour at 0.2 ms
+    with one RK4 step per sample is the run's length; an explicit ``substeps`` is itself."""
+    from compliant.models.cost import CostError
+
+    lag = arm_scenario(duration=10.0, torque_loop=TorqueLoop(1.0e6))
+    with pytest.raises(CostError, match=r"^torque_loop\.bandwidth_hz = 1e\+06: .* limit is"):
+        simulate_arm(lag, Architecture.IMPEDANCE)
+    hour = arm_scenario(duration=3600.0, sample_time=2e-4)
+    with pytest.raises(CostError, match=r"^simulation\.duration = 3600 s at control\.sample"):
+        simulate_arm(hour, Architecture.IMPEDANCE)
+    with pytest.raises(CostError, match=r"^substeps = 20000: .* 1 s run"):
+        simulate_arm(arm_scenario(), Architecture.IMPEDANCE, substeps=20000)

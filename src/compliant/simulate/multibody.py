@@ -519,7 +519,7 @@ def _simulate_arm(
     if N < 1:
         raise ParameterError(f"substeps = {N}: must be >= 1")
     if N * (steps - 1) > MAX_RUN_STEPS:
-        raise CostError(_too_many_steps(sc, setup, q, T, steps, N, tb))
+        raise CostError(_too_many_steps(sc, setup, q, T, steps, N, tb, substeps is not None))
     mj = build_mujoco(setup, T, N, tb)
     check_dynamics(arm, mj, q)
     m = mj.model
@@ -687,28 +687,42 @@ def _simulate_arm(
 
 
 def _too_many_steps(
-    sc: Any, setup: ArmSetup, q: np.ndarray, T: float, steps: int, N: int, tb: float
+    sc: Any,
+    setup: ArmSetup,
+    q: np.ndarray,
+    T: float,
+    steps: int,
+    N: int,
+    tb: float,
+    given: bool,
 ) -> str:
     """Why a run needs more than ``MAX_RUN_STEPS`` RK4 steps: the field that sets its fastest
-    plant mode (the contact, the torque loop's lag or the joint servo), the count, the limit."""
+    plant mode (the contact, the torque loop's lag, the joint servo) or, where none needs more
+    than one step, the run's length; the count; the limit."""
     from dataclasses import replace
 
+    samples = steps - 1
+    run = N * samples
+    dur = samples * T
     soft = replace(setup, contact=replace(setup.contact, stiffness=0.0, damping=0.0))
-    run = N * (steps - 1)
-    if substeps_for(soft, q, T, steps, tb) * (steps - 1) <= MAX_RUN_STEPS:
+    bare = substeps_for(soft, q, T, steps, 0.0)  # no contact, no lag: the servo's alone
+    if given:
+        what = f"substeps = {N}"
+    elif N > 1 and substeps_for(soft, q, T, steps, tb) * samples <= MAX_RUN_STEPS:
         env = sc.environment
         unit = "N m/rad" if setup.contact.rotational else "N/m"
         what = f"environment.stiffness = {env.stiffness:g} {unit} (damping {env.damping:g})"
-    elif tb > 0.0 and substeps_for(setup, q, T, steps, 0.0) * (steps - 1) <= MAX_RUN_STEPS:
+    elif N > 1 and tb > 0.0 and bare * samples <= MAX_RUN_STEPS:
         what = f"torque_loop.bandwidth_hz = {tb:g}"
-    else:
+    elif N > 1 and setup.law.interface is Interface.POSITION and bare > 1:
         what = "arm.joint_servo (its stiffness and damping on the lightest joints)"
+    else:
+        what = f"simulation.duration = {dur:g} s at control.sample_time = {T:g} s"
     longest = MAX_RUN_STEPS / N * T
     return (
-        f"{what}: MuJoCo's RK4 needs {N} steps per sample at control.sample_time = {T:g} s, "
-        f"{run:.3g} over simulation.duration = {sc.simulation.duration:g} s; the limit is "
-        f"{MAX_RUN_STEPS:.0e} steps per run (at most {longest:.3g} s of simulation here, "
-        "or a softer contact, servo or lag)"
+        f"{what}: MuJoCo's RK4 takes {N} step(s) per sample, {run:.3g} over the "
+        f"{dur:g} s run; the limit is {MAX_RUN_STEPS:.0e} steps per run (at most "
+        f"{longest:.3g} s of simulation here, or a softer contact, servo or lag)"
     )
 
 
