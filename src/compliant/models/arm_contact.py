@@ -151,12 +151,11 @@ class ArmContact:
             return 0.0
         return -max(0.0, self.stiffness * (x - self.position) + self.damping * xdot)
 
-    def pushes(self, q: np.ndarray, v: np.ndarray, data: Any) -> bool:
-        """Whether the contact pushes at ``(q, v)``: ``x > x_e`` and
-        ``K_e (x - x_e) + D_e xdot > 0`` (the force is then negative; the 1-DOF kernel's
+    def engaged(self, x: float, xdot: float) -> bool:
+        """Whether the contact pushes at ``(x, xdot)``: ``x > x_e`` and
+        ``K_e (x - x_e) + D_e xdot > 0`` (:meth:`force` is then negative; the 1-DOF kernel's
         contact mode)."""
-        x, xdot = self.state(q, v, data)
-        return bool(
+        return (
             x > self.position and self.stiffness * (x - self.position) + self.damping * xdot > 0.0
         )
 

@@ -56,6 +56,7 @@ from compliant.models.arm import ArmModel
 from compliant.models.arm_contact import as_jacobian, as_square, move_along, q_pin_function
 from compliant.models.cost import CostError
 from compliant.models.parameters import Architecture, Interface, ParameterError, Scenario
+from compliant.simulate.kernel import _touches
 from compliant.simulate.results import SETTLING_BAND, _not_decaying, run_summary
 
 #: Relative agreement of MuJoCo's and Pinocchio's ``M(q)`` and ``g(q)`` a run needs.
@@ -557,7 +558,7 @@ def _simulate_arm(
     JT: list[np.ndarray] = []
     servo = law.servo
     servo_ratio = np.zeros(nq) if servo is None else servo.damping / servo.stiffness
-    x_e, k_e, d_e = contact.position, contact.stiffness, contact.damping
+    x_e, engaged = contact.position, contact.engaged
     ctrl = d.ctrl
     joints = d.ctrl[_block(mj.joint_actuators)] if _is_block(mj.joint_actuators) else None
     acts, env_act = mj.joint_actuators, mj.env_actuator
@@ -595,7 +596,7 @@ def _simulate_arm(
             applied = buffer.pop(0)
         else:
             applied = cmd
-        touching = x > x_e and k_e * (x - x_e) + d_e * xdot > 0.0  # the contact pushes
+        touching = engaged(x, xdot)  # the contact pushes
         X.append(x)
         XD.append(xdot)
         F.append(f)
@@ -630,7 +631,7 @@ def _simulate_arm(
             diverged = k + 1
             reason = _divergence(x, x_start, limit, q, v)
             break
-        if (x > x_e and k_e * (x - x_e) + d_e * xdot > 0.0) != touching or (
+        if engaged(x, xdot) != touching or (
             not touching and _may_touch(X[k] - x_e, XD[k], x - x_e, xdot, T)
         ):
             if light:  # the sample's start: Q[k], QD[k] at t = k T
@@ -642,7 +643,7 @@ def _simulate_arm(
                 d,
                 (saved, signature),
                 lambda: contact.state(d.qpos[mj.qpos], d.qvel[mj.dof], pdata),
-                lambda xx, vv: xx > x_e and k_e * (xx - x_e) + d_e * vv > 0.0,
+                engaged,
                 touching,
                 (X[k], XD[k]),
                 x_e,
@@ -836,14 +837,11 @@ def _may_touch(g0: float, v0: float, g1: float, v1: float, h: float) -> bool:
     """Whether a tool off the surface at both ends of ``h`` may have touched it in between.
 
     ``g = x - x_e < 0`` at both ends, approaching at the start (``v0 > 0``) and
-    leaving at the end (``v1 < 0``): the two end tangents meet above the arc
-    (concave near its peak, the 1-DOF kernel's ``_touches``); if they meet at or
-    past the surface, it may have been reached.
+    leaving at the end (``v1 < 0``): the 1-DOF kernel's end-tangent test
+    (:func:`compliant.simulate.kernel._touches`, derivatives per ``h``).
     """
-    if not (g0 < 0.0 and g1 < 0.0 and v0 > 0.0 and v1 < 0.0):
-        return False
-    t = (g1 - g0 - v1 * h) / (v0 - v1)
-    return g0 + v0 * min(max(t, 0.0), h) >= 0.0
+    # The cheap tests first: most samples are not an approach-and-leave off the surface.
+    return v0 > 0.0 > v1 and g0 < 0.0 and g1 < 0.0 and bool(_touches(g0, g1, v0 * h, v1 * h))
 
 
 def _resolve(
@@ -888,7 +886,7 @@ def _resolve(
         elif not gate and _may_touch(x0 - x_e, v0, x1 - x_e, v1, T - t0):
             found = None
             stack = [(t0, x0, v0, T, x1, v1)]
-            while stack and found is None:
+            while stack:
                 a, xa, va, b, xb, vb = stack.pop()
                 mid = 0.5 * (a + b)
                 if b - a <= finest:
