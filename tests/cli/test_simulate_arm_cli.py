@@ -82,4 +82,5 @@ def test_arm_run_too_stiff_to_integrate_is_refused_before_work(tmp_path):
     assert len(line) == 1
     assert "environment.stiffness = 1e+12 N/m" in line[0] and "limit is 1e+07" in line[0]
     assert "at most" in line[0] and "s of simulation" in line[0]
+    assert "1.07e+08 over the 5 s run" in line[0]  # docs/arms.md quotes it
     assert not out_dir.exists() or not any(out_dir.iterdir())

@@ -306,3 +306,13 @@ def test_cost_bound_names_the_lag_or_the_run_length():
         simulate_arm(hour, Architecture.IMPEDANCE)
     with pytest.raises(CostError, match=r"^substeps = 20000: .* 1 s run"):
         simulate_arm(arm_scenario(), Architecture.IMPEDANCE, substeps=20000)
+
+
+def test_too_stiff_for_the_sample_time_is_one_line_naming_it():
+    """A 1e12 N/m table sampled at 100 Hz: no RK4 step count up to MAX_SUBSTEPS resolves it;
+    refused naming control.sample_time and what to soften."""
+    from compliant.models.cost import CostError
+
+    sc = arm_scenario(env=(1.0e12, 10.0, 0.02), sample_time=0.01, duration=0.1)
+    with pytest.raises(CostError, match=r"^control\.sample_time = 0\.01 s: .* more than 65536"):
+        simulate_arm(sc, Architecture.IMPEDANCE)

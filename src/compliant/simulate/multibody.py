@@ -343,9 +343,9 @@ def substeps_for(
 
     Raises
     ------
-    ParameterError
-        Where no count up to ``MAX_SUBSTEPS`` is enough (the contact or the
-        servo is too stiff for the sample time).
+    CostError
+        Where no count up to ``MAX_SUBSTEPS`` is enough (the contact, the
+        servo or the lag is too stiff for the sample time).
     """
     lam = plant_eigenvalues(setup, q, torque_bandwidth_hz)
     z = np.abs(np.exp(lam * sample_time))
@@ -357,10 +357,11 @@ def substeps_for(
         if np.any(ok):
             return int(N[np.argmax(ok)])
         lo = hi + 1
-    raise ParameterError(
-        f"arm: MuJoCo's RK4 needs more than {MAX_SUBSTEPS} steps per sample "
-        f"(sample_time = {sample_time:g} s; fastest plant mode {np.max(np.abs(lam)):.3g} 1/s): "
-        "the contact or the joint servo is too stiff for the sample time"
+    raise CostError(
+        f"control.sample_time = {sample_time:g} s: MuJoCo's RK4 needs more than {MAX_SUBSTEPS} "
+        f"steps per sample for the plant's fastest mode ({np.max(np.abs(lam)):.3g} 1/s); "
+        "shorten the sample time or soften environment.stiffness, arm.joint_servo or "
+        "torque_loop.bandwidth_hz"
     )
 
 
