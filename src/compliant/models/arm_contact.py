@@ -43,7 +43,7 @@ class FramePlacement:
 
     Pinocchio's ``data.oMf[i]`` is a reference into ``data`` (it follows every later
     kinematics call on it), and the lookup costs more than the arithmetic of a sample.
-    One entry, swapped as a whole (safe across threads).
+    One entry, a ``(data, placement)`` pair read and replaced as a whole.
     """
 
     __slots__ = ("frame", "_entry")
